@@ -1,0 +1,344 @@
+"""Typed configuration: dataclasses, TOML files, ``--set key=value`` overrides and validation.
+
+Every value is checked before any simulation starts; an error names the dotted key, the bad
+value and what is allowed. Units follow the paper: gains in SI, noise σ in deg and deg/s (as
+section 3 prints them), times in s, torques in N·m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from puma_ismc import paper_model as pm
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the key and what is allowed."""
+
+
+def _nonneg(**kw: Any) -> Any:
+    return field(metadata={"min": 0.0}, **kw)
+
+
+def _pos(**kw: Any) -> Any:
+    return field(metadata={"gt": 0.0}, **kw)
+
+
+def _vec3(default: tuple[float, float, float], **meta: Any) -> Any:
+    return field(default=tuple(float(v) for v in default), metadata={"len": 3, **meta})
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller choice and gains (diagonal gains as scalars, the same on every axis).
+
+    ``kind`` and ``switching`` are set per episode by an experiment's ``controllers`` list.
+    """
+
+    kind: Literal["pd_gravity", "ismc", "computed_torque"] = "ismc"
+    switching: Literal["sign", "sat", "tanh"] = "sat"  #: replaces sgn in |s|^α sgn(s)
+    phi: float = _pos(default=5.0)  #: boundary layer of sat/tanh (paper: sat(s/5))
+    Kp: float = _nonneg(default=500.0)  #: PD+G proportional gain, N·m/rad (task: N/m)
+    Kd: float = _pos(default=100.0)  #: PD+G derivative gain, N·m·s/rad (task: N·s/m)
+    gravity_at: Literal["measured", "reference"] = "measured"  #: Ĝ(q) or Ĝ(q_d) in PD+G
+    K0: float = _nonneg(default=60.0)
+    K1: float = _nonneg(default=50.0)
+    K2: float = _nonneg(default=200.0)
+    K: float = _pos(default=5.0)  #: s = ė + K e, 1/s
+    alpha: float = field(default=0.5, metadata={"min": 0.0, "max": 1.0})
+    ct_Kp: float = _nonneg(default=400.0)  #: computed torque: ë + Kd ė + Kp e = 0, 1/s²
+    ct_Kd: float = _pos(default=40.0)  #: 1/s (default ωn = 20 rad/s, ζ = 1)
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """``constant``: q_d = q_c; ``sinusoid``: q_c + amplitude·sin(omega t) (rad);
+    ``circle``: x_d = center + radius·(sin ωt, cos ωt, 0) (m, eq. 25 frame)."""
+
+    kind: Literal["constant", "sinusoid", "circle"] = "constant"
+    q_c: tuple[float, float, float] = _vec3(tuple(pm.Q_REFERENCE))
+    amplitude: float = _nonneg(default=0.5)
+    omega: float = _nonneg(default=1.0)
+    center: tuple[float, float, float] = _vec3((0.25, 0.25, 0.0))
+    radius: float = _nonneg(default=0.1)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    enabled: bool = True
+    sigma_q_deg: float = _nonneg(default=0.172)  #: σ(q), deg
+    sigma_qd_deg: float = _nonneg(default=0.5)  #: σ(q̇), deg/s
+
+
+@dataclass(frozen=True)
+class LoadConfig:
+    """Step load τ_l (N·m per joint) from ``time`` (s) on; the plant sees τ − τ_l (eq. 24)."""
+
+    enabled: bool = True
+    time: float = _nonneg(default=5.0)
+    torque: tuple[float, float, float] = _vec3((10.0, 10.0, 10.0))
+
+
+@dataclass(frozen=True)
+class VariationConfig:
+    """Plant-only model changes, never told to the controller."""
+
+    payload_mass: float = _nonneg(default=0.0)  #: kg, point mass at the wrist centre
+    mass_scale: float = _pos(default=1.0)  #: factor on every link's mass and inertia
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Engine settings; the defaults are the convergence study's choice (README)."""
+
+    timestep: float = _pos(default=0.001)  #: physics step h, s
+    integrator: Literal["Euler", "implicitfast", "implicit", "RK4"] = "RK4"
+    control_period: float = _pos(default=0.001)  #: zero-order hold, s (1 kHz)
+
+
+@dataclass(frozen=True)
+class InitialConfig:
+    """q(0), q̇(0). ``mode="auto"``: q0 as given in joint space, IK at x_d(0) in task space
+    (branch nearest ``ik_guess``, default the constant reference)."""
+
+    mode: Literal["auto", "given", "ik"] = "auto"
+    q0: tuple[float, float, float] = _vec3((0.0, 0.0, 0.0))
+    qd0: tuple[float, float, float] = _vec3((0.0, 0.0, 0.0))
+    ik_guess: tuple[float, float, float] = _vec3(tuple(pm.Q_REFERENCE))
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Everything one episode needs. The seed drives the measurement noise."""
+
+    name: str = "episode"
+    space: Literal["joint", "task"] = "joint"
+    duration: float = _pos(default=10.0)  #: s
+    seed: int = field(default=0, metadata={"min": 0})
+    max_qd: float = _pos(default=100.0)  #: rad/s; faster means the episode diverged
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    load: LoadConfig = field(default_factory=LoadConfig)
+    variation: VariationConfig = field(default_factory=VariationConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    initial: InitialConfig = field(default_factory=InitialConfig)
+
+
+CONTROLLER_CHOICES = (
+    "pd_gravity",
+    "ismc/sat",
+    "ismc/sign",
+    "ismc/tanh",
+    "computed_torque",
+)
+REFERENCE_CHOICES = ("constant", "sinusoid", "circle")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig(EpisodeConfig):
+    """An experiment: one episode per (reference, controller) pair, all with the same seed
+    (common random numbers: every controller sees the same noise)."""
+
+    controllers: tuple[str, ...] = field(
+        default=("pd_gravity", "ismc/sat"), metadata={"items": CONTROLLER_CHOICES}
+    )
+    references: tuple[str, ...] = field(
+        default=("constant",), metadata={"items": REFERENCE_CHOICES}
+    )
+
+    def episodes(self) -> list[EpisodeConfig]:
+        base = {f.name: getattr(self, f.name) for f in dataclasses.fields(EpisodeConfig)}
+        out = []
+        for ref in self.references:
+            for ctrl in self.controllers:
+                kind, _, sw = ctrl.partition("/")
+                c = dataclasses.replace(
+                    self.controller, kind=kind, **({"switching": sw} if sw else {})
+                )
+                r = dataclasses.replace(self.reference, kind=ref)
+                name = f"{ref}-{ctrl.replace('/', '_')}"
+                out.append(EpisodeConfig(**{**base, "name": name, "controller": c, "reference": r}))
+        return out
+
+
+# --------------------------------------------------------------------------------- loading
+
+
+def _allowed(tp: Any, meta: dict) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if tp is bool:
+        return "true or false"
+    if tp is int:
+        lo = meta.get("min")
+        return "an integer" + (f" ≥ {lo}" if lo is not None else "")
+    if tp is float:
+        parts = ["a finite number"]
+        if "gt" in meta:
+            parts.append(f"> {meta['gt']}")
+        if "min" in meta and "max" in meta:
+            parts.append(f"in [{meta['min']}, {meta['max']}]")
+        elif "min" in meta:
+            parts.append(f"≥ {meta['min']}")
+        return " ".join(parts)
+    if tp is str:
+        return "a string"
+    if origin is tuple:
+        if "items" in meta:
+            return "a list of " + ", ".join(repr(a) for a in meta["items"])
+        return f"a list of {meta.get('len', 'some')} finite numbers"
+    return str(tp)
+
+
+def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
+    def bad(why: str = "") -> ConfigError:
+        extra = f" ({why})" if why else ""
+        return ConfigError(f"{key} = {value!r}: must be {_allowed(tp, meta)}{extra}")
+
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        if value not in typing.get_args(tp):
+            raise bad()
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad()
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad()
+        if "min" in meta and value < meta["min"]:
+            raise bad()
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise bad()
+        v = float(value)
+        if not math.isfinite(v):
+            raise bad("not finite")
+        if ("gt" in meta and not v > meta["gt"]) or ("min" in meta and v < meta["min"]):
+            raise bad()
+        if "max" in meta and v > meta["max"]:
+            raise bad()
+        return v
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad()
+        return value
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise bad()
+        if "items" in meta:
+            for item in value:
+                if item not in meta["items"]:
+                    raise bad(f"{item!r} is unknown")
+            if not value:
+                raise bad("empty")
+            return tuple(value)
+        if "len" in meta and len(value) != meta["len"]:
+            raise bad(f"got {len(value)} values")
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise bad()
+            if not math.isfinite(float(item)):
+                raise bad("not finite")
+            out.append(float(item))
+        return tuple(out)
+    raise TypeError(f"unsupported config type {tp} for {key}")  # pragma: no cover
+
+
+def from_dict(cls: type, data: dict, prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from a (TOML) dict, validating every value; unknown keys fail."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'} must be a table, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown key {prefix}{unknown[0]}; allowed keys"
+            f"{' in ' + prefix.rstrip('.') if prefix else ''}: {', '.join(sorted(fields))}"
+        )
+    kwargs = {}
+    for name, value in data.items():
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = from_dict(tp, value, f"{prefix}{name}.")
+        else:
+            kwargs[name] = _convert(f"{prefix}{name}", value, tp, dict(fields[name].metadata))
+    return cls(**kwargs)
+
+
+def to_dict(cfg: Any) -> dict:
+    """The config as plain TOML/JSON-friendly data (tuples become lists)."""
+
+    def conv(v: Any) -> Any:
+        if isinstance(v, tuple):
+            return [conv(x) for x in v]
+        if isinstance(v, dict):
+            return {k: conv(x) for k, x in v.items()}
+        return v
+
+    return conv(dataclasses.asdict(cfg))
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"controller.K0=80"`` → (["controller", "K0"], 80.0). The value is read as TOML; a bare
+    word that is not TOML (``switching=sat``) is taken as a string."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. controller.K0=80")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    out = _deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = out
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {text!r}: {part} is not a table")
+        node[path[-1]] = value
+    return out
+
+
+def _deepcopy(d: Any) -> Any:
+    return {k: _deepcopy(v) for k, v in d.items()} if isinstance(d, dict) else d
+
+
+def load_toml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"cannot parse config file {path}: {exc}") from exc
+
+
+def load_experiment(
+    path: str | Path | None = None, overrides: list[str] | None = None, cls: type = ExperimentConfig
+) -> Any:
+    """Read a TOML file (or the defaults), apply ``--set`` overrides, validate."""
+    data = load_toml(path) if path is not None else {}
+    return from_dict(cls, apply_overrides(data, overrides or []))

@@ -1,0 +1,66 @@
+"""Step load torques and model variations of the plant.
+
+Loads enter the plant as τ − τ_l (eq. 24) through MuJoCo's ``qfrc_applied``. Model variations
+change only the MuJoCo model; controllers are never told about them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from puma_ismc.model import SITE, load_spec
+
+ARM_BODIES = ("link1", "link2", "link3", "link4", "link5", "link6")
+
+
+@dataclass(frozen=True)
+class StepLoad:
+    """τ_l(t) = torque for t ≥ time, else 0 (N·m per joint, s).
+
+    Paper: 10 N·m on joints 1–3 at t = 5 s."""
+
+    time: float = 5.0
+    torque: tuple[float, ...] = (10.0, 10.0, 10.0)
+    enabled: bool = True
+
+    def schedule(self, t: np.ndarray) -> np.ndarray:
+        """τ_l at the control instants ``t``, shape (n, dof)."""
+        tau = np.asarray(self.torque, float)
+        on = (t >= self.time - 1e-12) & self.enabled
+        return on[:, None] * tau[None, :]
+
+
+@dataclass(frozen=True)
+class ModelVariation:
+    """Plant-only changes: a point mass (kg) at the wrist centre and a factor on every link's mass
+    and inertia. Identity by default."""
+
+    payload_mass: float = 0.0
+    mass_scale: float = 1.0
+
+    def is_identity(self) -> bool:
+        return self.payload_mass == 0.0 and self.mass_scale == 1.0
+
+
+def build_plant(
+    variation: ModelVariation = ModelVariation(), wrist: str = "locked"
+) -> mujoco.MjModel:
+    """Compile the PUMA 560 with ``variation`` applied (via ``mujoco.MjSpec``)."""
+    spec = load_spec(wrist=wrist)
+    if variation.mass_scale != 1.0:
+        for name in ARM_BODIES:
+            b = spec.body(name)
+            b.mass = b.mass * variation.mass_scale
+            b.inertia = np.asarray(b.inertia) * variation.mass_scale
+    if variation.payload_mass > 0.0:
+        site = spec.site(SITE)
+        body = site.parent
+        p = body.add_body(name="payload", pos=site.pos)
+        # a point mass: tiny inertia (MuJoCo needs a positive one) that changes M by < 1e-9
+        p.mass = variation.payload_mass
+        p.inertia = [1e-9, 1e-9, 1e-9]
+        p.explicitinertial = True
+    return spec.compile()

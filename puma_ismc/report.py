@@ -1,0 +1,212 @@
+"""The paper's claims, checked one by one against measured metrics, and the run's report.
+
+Thresholds (each with its argument):
+
+* **no overshoot**: overshoot ≤ 1 % of the step. Measurement noise alone moves q by
+  σ(q) = 0.172° = 3 mrad, 0.4 % of the smallest joint step (π/4), so 1 % is above the noise.
+* **settling < 0.5 s**: the 5 % settling time (2 % is reported too; the paper gives no band).
+* **zero steady-state error** (before the load for both, after it for the ISMC): |mean error| over
+  the window's last second ≤ 5 % of PD plus gravity's predicted offset τ_l/Kp (joint: 1 mrad),
+  i.e. an error that is small against the effect the paper contrasts it with.
+* **PD plus gravity keeps an offset**: the measured offset after the load is within 10 % of the
+  analytic −τ_l/Kp (eq. 9 with the load; task space −J⁻ᵀτ_l/Kp).
+* **τ0 converges to G + τ_l** (constant reference, fig. 6): |−τ0 − (G + τ_l)| ≤ 5 % of
+  max|G + τ_l| at the end. For moving references the integral also carries the inertial and
+  velocity torques, so the paper makes no such claim there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from puma_ismc.episode import Recording
+from puma_ismc.figures import LABELS, controller_id
+from puma_ismc.metrics import predicted_pd_offset
+
+OVERSHOOT_PCT = 1.0
+SETTLING_S = 0.5
+ZERO_FRACTION = 0.05
+PD_OFFSET_REL = 0.10
+TAU0_REL = 0.05
+
+
+@dataclass(frozen=True)
+class Claim:
+    claim: str
+    episode: str
+    controller: str
+    measured: str
+    threshold: str
+    verdict: str  #: "holds", "fails" or "n/a"
+
+
+def _fmt(v: float, unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    if math.isinf(v):
+        return "not settled"
+    return f"{v:.3g}{(' ' + unit) if unit else ''}"
+
+
+def _max(values) -> float:
+    vals = [v for v in values if v is not None and not math.isnan(v)]
+    return max(vals) if vals else math.nan
+
+
+def _verdict(ok: bool | None) -> str:
+    return "n/a" if ok is None else ("holds" if ok else "fails")
+
+
+def claims_for(rec: Recording, m: dict) -> list[Claim]:
+    """The paper's claims that apply to one episode, with measured values and verdicts."""
+    cid = controller_id(rec)
+    cfg = rec.config
+    label = LABELS.get(cid, cid)
+    unit = m["unit"]
+    out: list[Claim] = []
+    if m["status"] != "ok":
+        return [Claim("episode completes", rec.name, label, m["message"], "no divergence", "fails")]
+    if cid == "computed_torque":
+        return out  # a model-based reference point, not a subject of the paper's claims
+
+    ov = _max(m["overshoot_pct"])
+    out.append(
+        Claim(
+            "no overshoot",
+            rec.name,
+            label,
+            "starts on the path" if math.isnan(ov) else f"{ov:.2f} % of the step",
+            f"≤ {OVERSHOOT_PCT} %",
+            _verdict(None if math.isnan(ov) else ov <= OVERSHOOT_PCT),
+        )
+    )
+    st5, st2 = _max(m["settling_5pct_s"]), _max(m["settling_2pct_s"])
+    out.append(
+        Claim(
+            "settles in < 0.5 s",
+            rec.name,
+            label,
+            f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}",
+            f"5 % band < {SETTLING_S} s",
+            _verdict(st5 < SETTLING_S),
+        )
+    )
+    zero = ZERO_FRACTION * float(np.abs(predicted_pd_offset(rec)).max()) if cfg.load.enabled else 0
+    if cfg.load.enabled and zero > 0:
+        pre = _max(np.abs(m["pre_load"]["mean"]).tolist())
+        out.append(
+            Claim(
+                "zero steady-state error without load",
+                rec.name,
+                label,
+                f"|mean e| = {_fmt(pre, unit)}",
+                f"≤ {zero:.2g} {unit}",
+                _verdict(pre <= zero),
+            )
+        )
+        post = np.asarray(m["post_load"]["mean"])
+        if cfg.controller.kind == "ismc":
+            v = float(np.abs(post).max())
+            out.append(
+                Claim(
+                    "zero steady-state error under load",
+                    rec.name,
+                    label,
+                    f"|mean e| = {_fmt(v, unit)}",
+                    f"≤ {zero:.2g} {unit}",
+                    _verdict(v <= zero),
+                )
+            )
+        if cfg.controller.kind == "pd_gravity":
+            pred = np.asarray(m["pd_offset_predicted"])
+            rel = float(np.abs(post - pred).max() / np.abs(pred).max())
+            out.append(
+                Claim(
+                    "PD plus gravity keeps an offset under load",
+                    rec.name,
+                    label,
+                    f"offset {np.array2string(post, precision=4)} vs −τ_l/Kp "
+                    f"{np.array2string(pred, precision=4)} {unit} ({rel * 100:.1f} % off)",
+                    f"within {PD_OFFSET_REL * 100:.0f} % of −τ_l/Kp",
+                    _verdict(rel <= PD_OFFSET_REL),
+                )
+            )
+    if "integral" in m and cfg.reference.kind == "constant":  # fig. 6: constant reference
+        it = m["integral"]
+        target = np.asarray(it["static_target"])
+        err = float(np.max(it["abs_error"]))
+        tol = TAU0_REL * float(np.abs(target).max())
+        out.append(
+            Claim(
+                "τ0 converges to G + τ_l",
+                rec.name,
+                label,
+                f"max |−τ0 − target| = {err:.3g} {it['unit']}",
+                f"≤ {tol:.2g} {it['unit']} (5 %)",
+                _verdict(err <= tol),
+            )
+        )
+    return out
+
+
+def claims_table(claims: list[Claim]) -> str:
+    lines = [
+        "| claim | episode | controller | measured | threshold | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in claims:
+        mark = {"holds": "✅ holds", "fails": "❌ fails", "n/a": "n/a"}[c.verdict]
+        lines.append(
+            f"| {c.claim} | {c.episode} | {c.controller} | {c.measured} | {c.threshold} | {mark} |"
+        )
+    return "\n".join(lines)
+
+
+def summary_rows(recs: list[Recording], metrics: dict[str, dict]) -> list[list[str]]:
+    rows = []
+    for r in recs:
+        m = metrics[r.name]
+        scale, unit = (1e3, "mm") if m["unit"] == "m" else (1e3, "mrad")
+        rows.append(
+            [
+                r.name,
+                m["status"],
+                _fmt(_max(m["overshoot_pct"])),
+                _fmt(_max(m["settling_5pct_s"])),
+                _fmt(float(np.abs(m["pre_load"]["mean"]).max()) * scale, unit),
+                _fmt(float(np.abs(m["post_load"]["mean"]).max()) * scale, unit),
+                _fmt(_max(m["chattering_Nm"])),
+                _fmt(_max(m["saturation_s"])),
+            ]
+        )
+    return rows
+
+
+SUMMARY_HEADER = [
+    "episode",
+    "status",
+    "overshoot %",
+    "settle 5% (s)",
+    "|e| pre-load",
+    "|e| end",
+    "chatter (N·m)",
+    "sat. (s)",
+]
+
+
+def text_table(header: list[str], rows: list[list[str]]) -> str:
+    """A plain fixed-width table for the terminal."""
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    sep = "  ".join("-" * w for w in widths)
+    return "\n".join([fmt.format(*header), sep, *(fmt.format(*r) for r in rows)])
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    return "\n".join(
+        ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        + ["| " + " | ".join(r) + " |" for r in rows]
+    )
