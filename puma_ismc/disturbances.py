@@ -61,6 +61,7 @@ def build_plant(
         p = body.add_body(name="payload", pos=site.pos)
         # a point mass: tiny inertia (MuJoCo needs a positive one) that changes M by < 1e-9
         p.mass = variation.payload_mass
+        p.ipos = [0.0, 0.0, 0.0]
         p.inertia = [1e-9, 1e-9, 1e-9]
         p.explicitinertial = True
     return spec.compile()

@@ -1,0 +1,171 @@
+"""Closed-loop physics: analytic steady states, limits, determinism, noise and variations."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from puma_ismc import paper_model as pm
+from puma_ismc.config import (
+    ControllerConfig,
+    EpisodeConfig,
+    NoiseConfig,
+    PhysicsConfig,
+    ReferenceConfig,
+    VariationConfig,
+)
+from puma_ismc.disturbances import ModelVariation, build_plant
+from puma_ismc.episode import ARRAYS, run_episode
+from puma_ismc.metrics import compute
+from puma_ismc.model import dynamics_terms, site_jacobian
+
+QUIET = NoiseConfig(enabled=False)
+TASK = dict(
+    space="task",
+    reference=ReferenceConfig(kind="circle"),
+)
+TASK_GAINS = dict(Kp=5000.0, Kd=1000.0, K0=600.0, K1=500.0, K2=2000.0)
+
+
+def _post_mean(rec, window=1.0):
+    sel = rec.t >= rec.t[-1] - window
+    return (rec.q[sel] - rec.q_ref[sel]).mean(axis=0)
+
+
+def test_pd_gravity_offset_under_load_is_tau_over_kp(plant):
+    # Steady state of eq. 24 with eq. 5 and Ĝ = G: Kp e = −τ_l. Residual sources: the MJCF's
+    # G differs from the closed form by ≤ 0.01 N·m (→ 2e-5 rad, 0.1 %), and the transient after
+    # the load decays with Kp/Kd = 5 1/s over 5 s (e^-25). So 5 % is a loose bound.
+    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET)
+    rec = run_episode(cfg, plant)
+    expected = -np.asarray(cfg.load.torque) / cfg.controller.Kp
+    np.testing.assert_allclose(_post_mean(rec), expected, rtol=0.05)
+    # and before the load the PD+G error is (nearly) zero: only the G mismatch remains
+    sel = (rec.t > 4.0) & (rec.t < 5.0)
+    assert np.abs((rec.q - rec.q_ref)[sel]).max() < 1e-4
+
+
+def test_ismc_exact_sign_removes_the_load_error(plant):
+    cfg = EpisodeConfig(controller=ControllerConfig(kind="ismc", switching="sign"), noise=QUIET)
+    rec = run_episode(cfg, plant)
+    assert np.abs(_post_mean(rec)).max() < 1e-3
+    # eq. 17: the integral term supplies the static torques, −τ0 → G(q) + τ_l
+    m = compute(rec)["integral"]
+    np.testing.assert_allclose(m["minus_tau0_final"], m["static_target"], atol=0.05 * 10.0)
+
+
+def test_computed_torque_with_exact_model_tracks_sinusoid(plant):
+    # With M, C, G from the closed form and the MJCF matching it (|ΔM| ≤ 1e-3 rel,
+    # |ΔG| ≤ 0.01 N·m), the loop is ë + Kd ė + Kp e = d with |d| ≲ 1e-2 N·m / 1 kg·m², so
+    # |e| ≲ |d|/Kp = 2.5e-5 rad; 1e-3 rad allows for the 1 ms zero-order hold.
+    cfg = EpisodeConfig(
+        controller=ControllerConfig(kind="computed_torque"),
+        reference=ReferenceConfig(kind="sinusoid"),
+        noise=QUIET,
+        load=dataclasses.replace(EpisodeConfig().load, enabled=False),
+        initial=dataclasses.replace(EpisodeConfig().initial, q0=tuple(pm.Q_REFERENCE)),
+        duration=4.0,
+    )
+    rec = run_episode(cfg, plant)
+    sel = rec.t > 1.0
+    assert np.abs((rec.q - rec.q_ref)[sel]).max() < 1e-3
+
+
+@pytest.mark.parametrize("kind", ["pd_gravity", "ismc", "computed_torque"])
+def test_applied_torque_never_exceeds_limits(plant, kind):
+    rec = run_episode(EpisodeConfig(controller=ControllerConfig(kind=kind), duration=2.0), plant)
+    lim = pm.TORQUE_LIMITS[:3]
+    assert (np.abs(rec.tau) <= lim).all()
+    assert rec.saturated.any(), "the step from q = 0 should saturate some joint"
+    np.testing.assert_array_equal(rec.tau, np.clip(rec.tau_cmd, -lim, lim))
+
+
+def test_task_space_applied_torque_within_limits_and_starts_on_path(plant):
+    cfg = EpisodeConfig(
+        **TASK, controller=ControllerConfig(kind="ismc", **TASK_GAINS), duration=2.0
+    )
+    rec = run_episode(cfg, plant)
+    assert (np.abs(rec.tau) <= pm.TORQUE_LIMITS[:3]).all()
+    np.testing.assert_allclose(rec.x[0], rec.x_ref[0], atol=1e-9)  # IK at x_d(0)
+    # the branch nearest the constant reference: elbow on the same side
+    assert np.abs(rec.q[0] - pm.Q_REFERENCE).max() < 1.0
+
+
+def test_same_seed_bit_identical_different_seed_differs(plant):
+    cfg = EpisodeConfig(duration=1.0, seed=11)
+    a, b = run_episode(cfg, plant), run_episode(cfg, plant)
+    assert set(a.arrays) == set(ARRAYS)
+    for k in ARRAYS:
+        np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=k)
+    c = run_episode(dataclasses.replace(cfg, seed=12), plant)
+    assert not np.array_equal(a.q, c.q)
+
+
+def test_controller_sees_only_the_noisy_measurement(plant):
+    cfg = EpisodeConfig(duration=10.0, seed=3)
+    rec = run_episode(cfg, plant)
+    nq, nqd = rec.q_meas - rec.q, rec.qd_meas - rec.qd
+    # σ estimated from 30 000 samples: standard error σ/√(2n) = 0.4 %, so 5 % is > 10 SE
+    np.testing.assert_allclose(nq.std(), np.deg2rad(0.172), rtol=0.05)
+    np.testing.assert_allclose(nqd.std(), np.deg2rad(0.5), rtol=0.05)
+    # the recorded error is the controller's: measured q − q_d, not the true one
+    np.testing.assert_allclose(rec.e, rec.q_meas - rec.q_ref, atol=1e-15)
+
+
+def test_load_enters_as_minus_tau_l_through_mujoco(plant):
+    # Hold the arm with the exact holding torque from MuJoCo itself; the load then accelerates
+    # the arm as M q̈ = −τ_l. Check the first step's q̈ against M⁻¹(−τ_l).
+    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET, duration=0.5)
+    rec = run_episode(cfg, plant)
+    k = np.argmax(rec.load[:, 0] > 0) if rec.load.any() else None
+    assert k is None  # load at 5 s is outside a 0.5 s episode
+    late = dataclasses.replace(cfg, load=dataclasses.replace(cfg.load, time=0.2))
+    rec = run_episode(late, plant)
+    k = int(np.argmax(rec.load[:, 0] > 0))
+    assert rec.t[k] == pytest.approx(0.2)
+    np.testing.assert_array_equal(rec.load[k], [10.0, 10.0, 10.0])
+    d = mujoco.MjData(plant)
+    mujoco.mj_setState(plant, d, rec.state[k + 1], rec.meta["state_spec"])
+    np.testing.assert_array_equal(d.qfrc_applied, -rec.load[k])
+
+
+def test_payload_adds_point_mass_gravity_at_the_wrist():
+    m0, m1 = build_plant(), build_plant(ModelVariation(payload_mass=2.0))
+    q = np.array([[0.3, 0.9, -0.4]])
+    _, G0, _ = dynamics_terms(m0, q, np.zeros_like(q))
+    _, G1, _ = dynamics_terms(m1, q, np.zeros_like(q))
+    d = mujoco.MjData(m0)
+    d.qpos[:] = q[0]
+    mujoco.mj_forward(m0, d)
+    # gravity is +z in eq. 25's frame, V = −m g z: the holding torque gains −Jᵀ (0, 0, m g)
+    expected = -site_jacobian(m0, d).T @ np.array([0, 0, 2.0 * 9.81])
+    np.testing.assert_allclose(G1[0] - G0[0], expected, atol=1e-9)
+
+
+def test_mass_scale_scales_link_dynamics_not_armature():
+    m0, m1 = build_plant(), build_plant(ModelVariation(mass_scale=1.2))
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (5, 3))
+    M0, G0, _ = dynamics_terms(m0, q, np.zeros_like(q))
+    M1, G1, _ = dynamics_terms(m1, q, np.zeros_like(q))
+    arm = np.diag(pm.TABLE1.armature[:3])
+    np.testing.assert_allclose(M1 - arm, 1.2 * (M0 - arm), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(G1, 1.2 * G0, rtol=1e-9, atol=1e-12)
+
+
+def test_variation_reaches_the_plant_only():
+    cfg = EpisodeConfig(variation=VariationConfig(payload_mass=3.0), noise=QUIET, duration=10.0)
+    cfg = dataclasses.replace(cfg, controller=ControllerConfig(kind="pd_gravity"))
+    rec = run_episode(cfg)
+    # PD+G's Ĝ is the nominal closed form, so the payload's gravity shows up as an extra offset
+    sel = (rec.t > 4.0) & (rec.t < 5.0)
+    assert np.abs((rec.q - rec.q_ref)[sel].mean(axis=0)).max() > 5e-3
+
+
+def test_rk4_at_1ms_is_converged(plant):
+    # issue #3: halving the timestep changes q by < 1e-5 rad over a 10 s paper episode
+    from experiments.convergence import halving_error
+
+    err, _ = halving_error("RK4", 1e-3)
+    assert err < 1e-5
+    assert PhysicsConfig().integrator == "RK4" and PhysicsConfig().timestep == 1e-3
