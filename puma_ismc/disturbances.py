@@ -48,20 +48,23 @@ class ModelVariation:
 def build_plant(
     variation: ModelVariation = ModelVariation(), wrist: str = "locked"
 ) -> mujoco.MjModel:
-    """Compile the PUMA 560 with ``variation`` applied (via ``mujoco.MjSpec``)."""
+    """Compile the PUMA 560 with ``variation`` applied (via ``mujoco.MjSpec``).
+
+    The plant always has a ``payload`` body at the wrist centre (mass 0 kg when there is no
+    payload: a jointless massless body adds exact zeros to every sum), so that every plant has
+    the same sizes and a batch can run episodes with different variations side by side.
+    """
     spec = load_spec(wrist=wrist)
     if variation.mass_scale != 1.0:
         for name in ARM_BODIES:
             b = spec.body(name)
             b.mass = b.mass * variation.mass_scale
             b.inertia = np.asarray(b.inertia) * variation.mass_scale
-    if variation.payload_mass > 0.0:
-        site = spec.site(SITE)
-        body = site.parent
-        p = body.add_body(name="payload", pos=site.pos)
-        # a point mass: tiny inertia (MuJoCo needs a positive one) that changes M by < 1e-9
-        p.mass = variation.payload_mass
-        p.ipos = [0.0, 0.0, 0.0]
-        p.inertia = [1e-9, 1e-9, 1e-9]
-        p.explicitinertial = True
+    site = spec.site(SITE)
+    p = site.parent.add_body(name="payload", pos=site.pos)
+    p.explicitinertial = True
+    p.ipos = [0.0, 0.0, 0.0]
+    p.mass = variation.payload_mass
+    # a point mass; MuJoCo wants a positive inertia with a positive mass (changes M by < 1e-9)
+    p.inertia = [1e-9] * 3 if variation.payload_mass > 0 else [0.0] * 3
     return spec.compile()

@@ -38,7 +38,7 @@ ARRAYS = (
     "load",  # τ_l, N·m
     "x", "x_ref",  # wrist centre and its reference, m, eq. 25 frame
     "saturated",  # |tau_cmd| > limit, bool
-    "state",  # MuJoCo mjSTATE_INTEGRATION vector at the start of the step (exact replay)
+    "state",  # MuJoCo mjSTATE_INTEGRATION input of the step: state, ctrl, qfrc_applied
 )  # fmt: skip
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -75,15 +75,26 @@ class EpisodeError(RuntimeError):
     """The episode cannot run (raised before the simulation starts)."""
 
 
-def make_controller(cfg: EpisodeConfig) -> Controller:
+#: Controller fields that are gains: a batch may give each episode its own (as (B, 1) arrays).
+#: α is not among them: np.power takes different code paths for a scalar and an array
+#: exponent, which would break the batch's bit-identity with ``run_episode``.
+GAIN_FIELDS = ("Kp", "Kd", "K0", "K1", "K2", "K", "phi", "ct_Kp", "ct_Kd")
+
+
+def make_controller(cfg: EpisodeConfig, gains: dict | None = None) -> Controller:
+    """The controller of ``cfg``; ``gains`` (optional) replaces some of its GAIN_FIELDS, e.g.
+    with per-episode arrays for a batch."""
     c = cfg.controller
+    g = {f: getattr(c, f) for f in GAIN_FIELDS} | (gains or {})
     if c.kind == "pd_gravity":
-        return pd_gravity_controller(c.Kp, c.Kd, cfg.space, c.gravity_at)
+        return pd_gravity_controller(g["Kp"], g["Kd"], cfg.space, c.gravity_at)
     if c.kind == "ismc":
         dt = cfg.physics.control_period
-        return ismc_controller(c.K0, c.K1, c.K2, c.K, c.alpha, dt, c.switching, c.phi, cfg.space)
+        return ismc_controller(
+            g["K0"], g["K1"], g["K2"], g["K"], c.alpha, dt, c.switching, g["phi"], cfg.space
+        )
     if c.kind == "computed_torque":
-        return ComputedTorque(c.ct_Kp, c.ct_Kd)
+        return ComputedTorque(g["ct_Kp"], g["ct_Kd"])
     raise ConfigError(f"controller.kind = {c.kind!r} is unknown")  # pragma: no cover
 
 
@@ -143,6 +154,120 @@ def prepare_plant(cfg: EpisodeConfig, model: mujoco.MjModel | None = None) -> mu
     return m
 
 
+@dataclass(frozen=True)
+class Plan:
+    """Everything an episode draws or samples before its loop runs (one row per control step)."""
+
+    n: int  #: control steps
+    substeps: int  #: physics steps per control step
+    t: np.ndarray  #: (n,) s
+    ref: refs.Samples  #: the controller's reference (joint rad or task m), (n, 3) each
+    noise_q: np.ndarray  #: (n, nv) rad
+    noise_qd: np.ndarray  #: (n, nv) rad/s
+    load: np.ndarray  #: (n, nv) N·m
+    q0: np.ndarray
+    qd0: np.ndarray
+    q_ref: np.ndarray  #: joint reference (task space: IK of the path), (n, 3)
+    qd_ref: np.ndarray
+
+    def load_changes(self) -> set[int]:
+        """Control steps at which τ_l changes (and step 0): the loop writes qfrc_applied there."""
+        diff = np.any(self.load[1:] != self.load[:-1], axis=1)
+        return {0, *(np.nonzero(diff)[0] + 1).tolist()}
+
+
+def plan_episode(cfg: EpisodeConfig, nv: int = 3) -> Plan:
+    """Validate ``cfg`` and sample its reference, noise (from ``cfg.seed``) and load."""
+    validate(cfg)
+    dt = cfg.physics.control_period
+    n = int(math.floor(cfg.duration / dt + 1e-9))
+    t = np.arange(n) * dt
+    ref = make_reference(cfg).sample(t)
+    rng = np.random.default_rng(cfg.seed)
+    noise = GaussianNoise(
+        math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
+    )
+    nq, nqd = noise.sample(rng, n, nv)
+    load = StepLoad(cfg.load.time, cfg.load.torque, cfg.load.enabled).schedule(t)
+    q0 = initial_state(cfg, ref)
+    if cfg.space == "task":
+        q_ref = refs.joint_path(ref.pos, q0)
+        qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
+    else:
+        q_ref, qd_ref = ref.pos, ref.vel
+    substeps = round(dt / cfg.physics.timestep)
+    return Plan(n, substeps, t, ref, nq, nqd, load, q0, np.array(cfg.initial.qd0), q_ref, qd_ref)
+
+
+def state_slices(m: mujoco.MjModel, spec: int = STATE_SPEC) -> dict[str, slice]:
+    """Where qpos, qvel and ctrl sit in a state vector of ``spec`` (mj_getState's layout)."""
+    out = {}
+    for name, bit in (("qpos", "QPOS"), ("qvel", "QVEL"), ("ctrl", "CTRL")):
+        b = int(getattr(mujoco.mjtState, f"mjSTATE_{bit}"))
+        start = mujoco.mj_stateSize(m, spec & (b - 1))
+        out[name] = slice(start, start + mujoco.mj_stateSize(m, b))
+    return out
+
+
+def divergence_message(t: float, qd_max: float, bound: float, warnings: int) -> str:
+    return (
+        f"diverged at t = {t:.3f} s: max |q̇| = {qd_max:.3g} rad/s (bound {bound:g}), "
+        f"MuJoCo bad-qacc warnings {warnings}"
+    )
+
+
+def finish(
+    cfg: EpisodeConfig,
+    plan: Plan,
+    m: mujoco.MjModel,
+    state: np.ndarray,
+    e: np.ndarray,
+    s: np.ndarray,
+    tau0: np.ndarray,
+    tau: np.ndarray,
+    status: str = "ok",
+    message: str = "",
+) -> Recording:
+    """Assemble the recording from the loop's rows (already cut to the steps that ran).
+
+    ``state[k]`` is the full mjSTATE_INTEGRATION input of step k (state, ctrl, qfrc_applied),
+    so q, q̇ and the commanded torque are read from it.
+    """
+    k_end = len(state)
+    sl = slice(0, k_end)
+    idx = state_slices(m)
+    Q, QD, TAU_CMD = state[:, idx["qpos"]], state[:, idx["qvel"]], state[:, idx["ctrl"]]
+    arrays = {
+        "t": plan.t[sl],
+        "q": Q,
+        "qd": QD,
+        "q_meas": Q + plan.noise_q[sl],
+        "qd_meas": QD + plan.noise_qd[sl],
+        "q_ref": plan.q_ref[sl],
+        "qd_ref": plan.qd_ref[sl],
+        "e": e,
+        "s": s,
+        "tau_cmd": TAU_CMD,
+        "tau": tau,
+        "tau0": tau0,
+        "load": plan.load[sl],
+        "x": pm.forward_kinematics(Q[:, :3]),
+        "x_ref": plan.ref.pos[sl] if cfg.space == "task" else pm.forward_kinematics(plan.q_ref[sl]),
+        "saturated": np.abs(TAU_CMD) > pm.TORQUE_LIMITS[: m.nu],
+        "state": state,
+    }
+    meta = {
+        "seed": cfg.seed,
+        "config": to_dict(cfg),
+        "versions": versions(),
+        "timestep": m.opt.timestep,
+        "integrator": cfg.physics.integrator,
+        "substeps": plan.substeps,
+        "state_spec": int(STATE_SPEC),
+    }
+    return Recording(cfg.name, cfg, arrays, status, message, meta)
+
+
 def run_episode(
     cfg: EpisodeConfig,
     model: mujoco.MjModel | None = None,
@@ -154,107 +279,54 @@ def run_episode(
     ``model`` (optional) is a compiled plant to reuse; it must already carry ``cfg.variation``.
     ``on_step(k)``, if given, is called after step k (used by tests to interrupt an episode).
     """
-    validate(cfg)
+    plan = plan_episode(cfg)
     m = prepare_plant(cfg, model)
     d = mujoco.MjData(m)
-    dt = cfg.physics.control_period
-    substeps = round(dt / cfg.physics.timestep)
-    n = int(math.floor(cfg.duration / dt + 1e-9))
-    t = np.arange(n) * dt
-
-    reference = make_reference(cfg)
-    ref = reference.sample(t)
-    rng = np.random.default_rng(cfg.seed)
-    noise = GaussianNoise(
-        math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
-    )
-    nq, nqd = noise.sample(rng, n, m.nv)
-    load = StepLoad(cfg.load.time, cfg.load.torque, cfg.load.enabled).schedule(t)
-    neg_load = -load
-    q0 = initial_state(cfg, ref)
-    if cfg.space == "task":
-        q_ref = refs.joint_path(ref.pos, q0)
-        qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
-    else:
-        q_ref, qd_ref = ref.pos, ref.vel
-
-    d.qpos[:] = q0
-    d.qvel[:] = cfg.initial.qd0
+    n = plan.n
+    d.qpos[:] = plan.q0
+    d.qvel[:] = plan.qd0
     mujoco.mj_forward(m, d)
     ctrl = make_controller(cfg)
-    ctrl.reset()
+    ctrl.reset((3,))
 
-    nv = m.nv
-    Q = np.empty((n, nv))
-    QD = np.empty((n, nv))
     E = np.empty((n, 3))
     S = np.empty((n, 3))
     TAU0 = np.empty((n, 3))
-    TAU_CMD = np.empty((n, m.nu))
     TAU = np.empty((n, m.nu))
     STATE = np.empty((n, mujoco.mj_stateSize(m, STATE_SPEC)))
-    ref_pos, ref_vel, ref_acc = ref.pos, ref.vel, ref.acc
+    t, nq, nqd, neg_load = plan.t, plan.noise_q, plan.noise_qd, -plan.load
+    ref_pos, ref_vel, ref_acc = plan.ref.pos, plan.ref.vel, plan.ref.acc
     qpos, qvel, ctrl_buf, qfrc, force = d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.actuator_force
-    max_qd = cfg.max_qd
-    get_state, step = mujoco.mj_getState, mujoco.mj_step
+    changes = plan.load_changes()
+    get_state, step, substeps, max_qd = (
+        mujoco.mj_getState,
+        mujoco.mj_step,
+        plan.substeps,
+        cfg.max_qd,
+    )
+    warning = d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
     status, message, k_end = "ok", "", n
-    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
     for k in range(n):
-        Q[k] = qpos
-        QD[k] = qvel
+        ctrl_buf[:] = ctrl(t[k], qpos + nq[k], qvel + nqd[k], ref_pos[k], ref_vel[k], ref_acc[k])
+        if k in changes:
+            qfrc[:] = neg_load[k]
         get_state(m, d, STATE[k], STATE_SPEC)
-        u = ctrl(t[k], qpos + nq[k], qvel + nqd[k], ref_pos[k], ref_vel[k], ref_acc[k])
-        TAU_CMD[k] = u
         E[k] = ctrl.e
         S[k] = ctrl.s
         TAU0[k] = ctrl.tau0
-        ctrl_buf[:] = u
-        qfrc[:] = neg_load[k]
         step(m, d, substeps)
         TAU[k] = force
         if on_step is not None:
             on_step(k)
-        if k % 10 == 9 and not (np.abs(qvel).max() < max_qd and d.warning[bad_qacc].number == 0):
+        if k % 10 == 9 and not (np.abs(qvel).max() < max_qd and warning.number == 0):
             status = "diverged"
-            message = (
-                f"diverged at t = {t[k]:.3f} s: max |q̇| = {np.abs(qvel).max():.3g} rad/s "
-                f"(bound {max_qd:g}), MuJoCo bad-qacc warnings {d.warning[bad_qacc].number}"
-            )
+            message = divergence_message(t[k], np.abs(qvel).max(), max_qd, warning.number)
             k_end = k + 1
             break
 
     sl = slice(0, k_end)
-    Q, QD = Q[sl], QD[sl]
-    arrays = {
-        "t": t[sl],
-        "q": Q,
-        "qd": QD,
-        "q_meas": Q + nq[sl],
-        "qd_meas": QD + nqd[sl],
-        "q_ref": q_ref[sl],
-        "qd_ref": qd_ref[sl],
-        "e": E[sl],
-        "s": S[sl],
-        "tau_cmd": TAU_CMD[sl],
-        "tau": TAU[sl],
-        "tau0": TAU0[sl],
-        "load": load[sl],
-        "x": pm.forward_kinematics(Q[:, :3]),
-        "x_ref": ref_pos[sl] if cfg.space == "task" else pm.forward_kinematics(q_ref[sl]),
-        "saturated": np.abs(TAU_CMD[sl]) > pm.TORQUE_LIMITS[: m.nu],
-        "state": STATE[sl],
-    }
-    meta = {
-        "seed": cfg.seed,
-        "config": to_dict(cfg),
-        "versions": versions(),
-        "timestep": m.opt.timestep,
-        "integrator": cfg.physics.integrator,
-        "substeps": substeps,
-        "state_spec": int(STATE_SPEC),
-    }
-    return Recording(cfg.name, cfg, arrays, status, message, meta)
+    return finish(cfg, plan, m, STATE[sl], E[sl], S[sl], TAU0[sl], TAU[sl], status, message)
 
 
 def with_overrides(cfg: EpisodeConfig, **sections) -> EpisodeConfig:

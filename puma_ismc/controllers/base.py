@@ -21,14 +21,18 @@ GravityAt = Literal["measured", "reference", "none"]
 
 @runtime_checkable
 class Controller(Protocol):
-    """What the episode loop needs from a controller."""
+    """What the episode loop needs from a controller.
+
+    Arrays have shape (3,) for one episode or (B, 3) for a batch of B episodes run together
+    (``puma_ismc.batch``); the same code serves both, elementwise, so both give the same numbers.
+    """
 
     space: Space  #: the space of ``ref_*``, ``e`` and ``s``: joint (rad) or task (m, eq. 25 frame)
     e: np.ndarray  #: error of the last call, q − q_d (rad) or x − x_d (m)
     s: np.ndarray  #: sliding variable of the last call, ė + K e
     tau0: np.ndarray  #: integral state of the last call (N·m in joint space, N in task space)
 
-    def reset(self) -> None: ...
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None: ...
 
     def __call__(
         self,
@@ -41,13 +45,31 @@ class Controller(Protocol):
     ) -> np.ndarray: ...
 
 
+def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for 3×3 A, written out so that (3,) and batched (B, 3) inputs give identical bits."""
+    return (
+        A[..., :, 0] * x[..., 0, None]
+        + A[..., :, 1] * x[..., 1, None]
+        + A[..., :, 2] * x[..., 2, None]
+    )
+
+
+def matvec_t(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Aᵀ x for 3×3 A, written out like :func:`matvec`."""
+    return (
+        A[..., 0, :] * x[..., 0, None]
+        + A[..., 1, :] * x[..., 1, None]
+        + A[..., 2, :] * x[..., 2, None]
+    )
+
+
 class ErrorLaw(Protocol):
     """A model-free law u(e, ė) in one space: joint (u in N·m) or task (u = F in N, eq. 23)."""
 
     s: np.ndarray
     tau0: np.ndarray
 
-    def reset(self) -> None: ...
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None: ...
 
     def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray: ...
 
@@ -78,11 +100,11 @@ class SpaceController:
         self.params = params
         self.reset()
 
-    def reset(self) -> None:
-        self.law.reset()
-        self.e = np.zeros(3)
-        self.s = np.zeros(3)
-        self.tau0 = np.zeros(3)
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None:
+        self.law.reset(shape)
+        self.e = np.zeros(shape)
+        self.s = np.zeros(shape)
+        self.tau0 = np.zeros(shape)
 
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
         if self.space == "joint":
@@ -92,8 +114,8 @@ class SpaceController:
         else:
             J = pm.jacobian(q)
             e = pm.forward_kinematics(q) - ref_pos
-            ed = J @ qd - ref_vel
-            tau = J.T @ self.law(e, ed)
+            ed = matvec(J, qd) - ref_vel
+            tau = matvec_t(J, self.law(e, ed))  # eq. 20
         if self.gravity_at == "measured":
             tau = tau + pm.gravity(q, self.params)
         elif self.gravity_at == "reference":

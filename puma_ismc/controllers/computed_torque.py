@@ -10,21 +10,24 @@ from __future__ import annotations
 import numpy as np
 
 from puma_ismc import paper_model as pm
+from puma_ismc.controllers.base import matvec
 
 
 class ComputedTorque:
     space = "joint"
 
-    def __init__(self, Kp: float, Kd: float, params: pm.Table1 = pm.TABLE1):
-        self.Kp = float(Kp)
-        self.Kd = float(Kd)
+    def __init__(
+        self, Kp: float | np.ndarray, Kd: float | np.ndarray, params: pm.Table1 = pm.TABLE1
+    ):
+        self.Kp = np.asarray(Kp, float)
+        self.Kd = np.asarray(Kd, float)
         self.params = params
         self.reset()
 
-    def reset(self) -> None:
-        self.e = np.zeros(3)
-        self.s = np.zeros(3)
-        self.tau0 = np.zeros(3)
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None:
+        self.e = np.zeros(shape)
+        self.s = np.zeros(shape)
+        self.tau0 = np.zeros(shape)
 
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
         e = q - ref_pos
@@ -32,4 +35,4 @@ class ComputedTorque:
         v = ref_acc - self.Kp * e - self.Kd * ed
         self.e = e
         self.s = ed + (self.Kp / self.Kd) * e
-        return pm.mass_matrix(q, self.params) @ v + pm.bias(q, qd, self.params)
+        return matvec(pm.mass_matrix(q, self.params), v) + pm.bias(q, qd, self.params)

@@ -26,46 +26,46 @@ class ISMCLaw:
 
     def __init__(
         self,
-        K0: float,
-        K1: float,
-        K2: float,
-        K: float,
+        K0: float | np.ndarray,
+        K1: float | np.ndarray,
+        K2: float | np.ndarray,
+        K: float | np.ndarray,
         alpha: float,
         dt: float,
         switching: Switching = "sat",
-        phi: float = 5.0,
+        phi: float | np.ndarray = 5.0,
     ):
-        self.K0, self.K1, self.K2, self.K = (
-            np.broadcast_to(np.asarray(g, float), (3,)).copy() for g in (K0, K1, K2, K)
-        )
+        self.K0, self.K1, self.K2, self.K = (np.asarray(g, float) for g in (K0, K1, K2, K))
         self.alpha = float(alpha)
         self.dt = float(dt)
         self._sw = switch(switching, phi)
+        self._dtK2 = self.dt * self.K2
+        self._negK0 = -self.K0
         self.reset()
 
-    def reset(self) -> None:
-        self.s = np.zeros(3)
-        self.tau0 = np.zeros(3)
-        self._tau0_next = np.zeros(3)
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None:
+        self.s = np.zeros(shape)
+        self.tau0 = np.zeros(shape)
+        self._tau0_next = np.zeros(shape)
 
     def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         s = ed + self.K * e
-        w = np.abs(s) ** self.alpha * self._sw(s)  # |s|^α sgn(s), eq. 11
+        w = np.power(np.abs(s), self.alpha) * self._sw(s)  # |s|^α sgn(s), eq. 11
         self.s = s
-        self.tau0 = self._tau0_next
-        self._tau0_next = self.tau0 + self.dt * self.K2 * w
-        return -self.K0 * s - self.K1 * w - self.tau0
+        self.tau0 = tau0 = self._tau0_next
+        self._tau0_next = tau0 + self._dtK2 * w
+        return self._negK0 * s - self.K1 * w - tau0
 
 
 def ismc_controller(
-    K0: float,
-    K1: float,
-    K2: float,
-    K: float,
+    K0: float | np.ndarray,
+    K1: float | np.ndarray,
+    K2: float | np.ndarray,
+    K: float | np.ndarray,
     alpha: float,
     dt: float,
     switching: Switching = "sat",
-    phi: float = 5.0,
+    phi: float | np.ndarray = 5.0,
     space: Space = "joint",
 ) -> SpaceController:
     """The model-free ISMC (no model term), in joint space (eq. 10) or task space (eq. 23,

@@ -13,14 +13,14 @@ class PDLaw:
     """u = −Kp e − Kd ė. Records s = ė + (Kp/Kd) e, so that u = −Kd s (PD's sliding variable)."""
 
     def __init__(self, Kp: float | np.ndarray, Kd: float | np.ndarray):
-        self.Kp = np.broadcast_to(np.asarray(Kp, float), (3,)).copy()
-        self.Kd = np.broadcast_to(np.asarray(Kd, float), (3,)).copy()
+        self.Kp = np.asarray(Kp, float)
+        self.Kd = np.asarray(Kd, float)
         self._lam = self.Kp / self.Kd
         self.reset()
 
-    def reset(self) -> None:
-        self.s = np.zeros(3)
-        self.tau0 = np.zeros(3)
+    def reset(self, shape: tuple[int, ...] = (3,)) -> None:
+        self.s = np.zeros(shape)
+        self.tau0 = np.zeros(shape)
 
     def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         self.s = ed + self._lam * e
@@ -28,8 +28,8 @@ class PDLaw:
 
 
 def pd_gravity_controller(
-    Kp: float,
-    Kd: float,
+    Kp: float | np.ndarray,
+    Kd: float | np.ndarray,
     space: Space = "joint",
     gravity_at: GravityAt = "measured",
     params: pm.Table1 = pm.TABLE1,

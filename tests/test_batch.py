@@ -1,0 +1,83 @@
+"""The batch path gives the single-episode runner's arrays, bit for bit."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from puma_ismc.batch import run_batch
+from puma_ismc.config import (
+    ControllerConfig,
+    EpisodeConfig,
+    LoadConfig,
+    ReferenceConfig,
+    VariationConfig,
+)
+from puma_ismc.episode import ARRAYS, run_episode
+
+TASK = dict(Kp=5000.0, Kd=1000.0, K0=600.0, K1=500.0, K2=2000.0)
+
+
+def _mixed():
+    base = EpisodeConfig(duration=1.5)
+    cfgs = [
+        dataclasses.replace(
+            base,
+            name=f"j{i}",
+            seed=i,
+            controller=ControllerConfig(K0=55.0 + 5 * i, switching=("sat", "sign", "tanh")[i % 3]),
+            variation=VariationConfig(
+                payload_mass=1.5 * (i % 2), mass_scale=(1.0, 0.9, 1.1)[i % 3]
+            ),
+            load=LoadConfig(time=0.5 + 0.1 * i, torque=(10.0, -5.0 * i, 2.0)),
+        )
+        for i in range(6)
+    ]
+    cfgs += [
+        dataclasses.replace(
+            base,
+            name=f"t{i}",
+            seed=20 + i,
+            space="task",
+            reference=ReferenceConfig(kind="circle", radius=0.08 + 0.01 * i),
+            controller=ControllerConfig(kind=kind, **TASK),
+        )  # fmt: skip
+        for i, kind in enumerate(["ismc", "pd_gravity", "ismc"])
+    ]
+    cfgs.append(
+        dataclasses.replace(base, name="ct", controller=ControllerConfig(kind="computed_torque"))
+    )
+    return cfgs
+
+
+def test_batch_equals_single_episode_runner_bit_for_bit():
+    cfgs = _mixed()
+    batched = run_batch(cfgs)
+    for cfg, b in zip(cfgs, batched, strict=True):
+        s = run_episode(cfg)
+        assert b.name == s.name and b.status == s.status
+        for k in ARRAYS:
+            np.testing.assert_array_equal(b.arrays[k], s.arrays[k], err_msg=f"{cfg.name}: {k}")
+
+
+def test_diverging_episode_stops_alone_with_status():
+    ok = EpisodeConfig(duration=1.0, seed=1)
+    # an absurd integral gain and a huge load: the arm spins up past max_qd
+    wild = dataclasses.replace(
+        ok, name="wild", controller=ControllerConfig(K0=0.0, K1=0.0, K2=1e7),
+        load=LoadConfig(time=0.0, torque=(1e5, 1e5, 1e5)), max_qd=50.0,
+    )  # fmt: skip
+    a, b = run_batch([ok, wild])
+    assert a.status == "ok" and len(a.t) == 1000
+    assert b.status == "diverged" and "diverged at t" in b.message and len(b.t) < 1000
+    single = run_episode(wild)
+    assert single.status == "diverged" and len(single.t) == len(b.t)
+    np.testing.assert_array_equal(single.q, b.q)
+
+
+def test_invalid_config_in_batch_fails_before_running():
+    from puma_ismc.config import ConfigError
+
+    bad = EpisodeConfig(space="task")  # constant reference in task space
+    with pytest.raises(ConfigError, match="space"):
+        run_batch([EpisodeConfig(duration=0.1), bad])
