@@ -71,8 +71,16 @@ class Recording:
         return path
 
 
-class EpisodeError(RuntimeError):
-    """The episode cannot run (raised before the simulation starts)."""
+class EpisodeAborted(Exception):
+    """The episode's loop raised (or was interrupted by Ctrl-C) after ``recording.t[-1]``.
+
+    ``recording`` holds every step that completed, with status "error" or "interrupted", so
+    that callers can still log it; the original exception is the ``__cause__``.
+    """
+
+    def __init__(self, recording: Recording):
+        super().__init__(recording.message)
+        self.recording = recording
 
 
 #: Controller fields that are gains: a batch may give each episode its own (as (B, 1) arrays).
@@ -307,23 +315,33 @@ def run_episode(
     warning = d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
     status, message, k_end = "ok", "", n
 
-    for k in range(n):
-        ctrl_buf[:] = ctrl(t[k], qpos + nq[k], qvel + nqd[k], ref_pos[k], ref_vel[k], ref_acc[k])
-        if k in changes:
-            qfrc[:] = neg_load[k]
-        get_state(m, d, STATE[k], STATE_SPEC)
-        E[k] = ctrl.e
-        S[k] = ctrl.s
-        TAU0[k] = ctrl.tau0
-        step(m, d, substeps)
-        TAU[k] = force
-        if on_step is not None:
-            on_step(k)
-        if k % 10 == 9 and not (np.abs(qvel).max() < max_qd and warning.number == 0):
-            status = "diverged"
-            message = divergence_message(t[k], np.abs(qvel).max(), max_qd, warning.number)
-            k_end = k + 1
-            break
+    k = 0
+    try:
+        for k in range(n):
+            ctrl_buf[:] = ctrl(
+                t[k], qpos + nq[k], qvel + nqd[k], ref_pos[k], ref_vel[k], ref_acc[k]
+            )
+            if k in changes:
+                qfrc[:] = neg_load[k]
+            get_state(m, d, STATE[k], STATE_SPEC)
+            E[k] = ctrl.e
+            S[k] = ctrl.s
+            TAU0[k] = ctrl.tau0
+            step(m, d, substeps)
+            TAU[k] = force
+            if on_step is not None:
+                on_step(k)
+            if k % 10 == 9 and not (np.abs(qvel).max() < max_qd and warning.number == 0):
+                status = "diverged"
+                message = divergence_message(t[k], np.abs(qvel).max(), max_qd, warning.number)
+                k_end = k + 1
+                break
+    except BaseException as exc:  # keep what ran, so that logs can be finalized
+        kind = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
+        sl = slice(0, k)  # step k did not complete
+        msg = f"{kind} at t = {t[k]:.3f} s: {type(exc).__name__}: {exc}"
+        partial = finish(cfg, plan, m, STATE[sl], E[sl], S[sl], TAU0[sl], TAU[sl], kind, msg)
+        raise EpisodeAborted(partial) from exc
 
     sl = slice(0, k_end)
     return finish(cfg, plan, m, STATE[sl], E[sl], S[sl], TAU0[sl], TAU[sl], status, message)

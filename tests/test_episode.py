@@ -169,3 +169,28 @@ def test_rk4_at_1ms_is_converged(plant):
     err, _ = halving_error("RK4", 1e-3)
     assert err < 1e-5
     assert PhysicsConfig().integrator == "RK4" and PhysicsConfig().timestep == 1e-3
+
+
+def test_episode_that_raises_keeps_its_completed_steps(plant):
+    from puma_ismc.episode import EpisodeAborted
+
+    def boom(k):
+        if k == 300:
+            raise RuntimeError("forced")
+
+    with pytest.raises(EpisodeAborted) as exc:
+        run_episode(EpisodeConfig(duration=1.0), plant, on_step=boom)
+    rec = exc.value.recording
+    assert rec.status == "error" and "RuntimeError: forced" in rec.message
+    assert len(rec.t) == 300 and isinstance(exc.value.__cause__, RuntimeError)
+
+
+def test_mujoco_plant_agrees_with_the_closed_form_simulation(plant):
+    # The paper-style simulation integrates eq. 24 itself. The plants differ only by the
+    # fit residuals (|ΔM|/|M| ≤ 4e-4, |ΔG| ≤ 5e-3 N·m): over the saturated 1.6 rad transient
+    # that is ≲ 4e-4 · 1.6 ≈ 6e-4 rad, plus ΔG/Kp ≈ 1e-5 rad at rest, so 1e-3 rad is the bound.
+    from puma_ismc.paper_sim import simulate
+
+    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET, duration=1.5)
+    a, b = simulate(cfg), run_episode(cfg, plant)
+    assert np.abs(a["q"] - b.q).max() < 1e-3

@@ -1,0 +1,217 @@
+"""Robustness study: Monte Carlo over noise seeds, payloads, mass errors and loads.
+
+    python -m experiments.robustness [--episodes N] [--scheduler tcp://HOST:PORT] [--out DIR]
+
+Every draw (seed, payload 0–5 kg at the wrist, link masses and inertias ×0.8–1.2, load
+magnitude and time) is run for every controller of the config (common random numbers, so the
+controllers are compared on the same conditions). The paper's constant joint reference and gains,
+noise on. Writes ``episodes.csv`` (one row per episode), box plots, ``summary.md`` with success
+rates, and full MCAP logs only for the worst episodes of each controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from experiments.common import CONFIG_DIR, _json_safe, default_out  # noqa: E402
+from puma_ismc.config import (  # noqa: E402
+    CONTROLLER_CHOICES,
+    ConfigError,
+    EpisodeConfig,
+    load_experiment,
+    to_dict,
+)
+from puma_ismc.episode import validate  # noqa: E402
+from puma_ismc.provenance import versions  # noqa: E402
+from puma_ismc.report import markdown_table, text_table  # noqa: E402
+from puma_ismc.sweep import Ranges, draws, episode_for, run_sweep  # noqa: E402
+
+
+@dataclass(frozen=True)
+class RobustnessConfig:
+    """The study: ``draws`` conditions × ``controllers``, each episode built from ``episode``."""
+
+    draws: int = field(default=200, metadata={"min": 1})
+    seed: int = field(default=2026, metadata={"min": 0})
+    controllers: tuple[str, ...] = field(
+        default=("pd_gravity", "ismc/sat", "ismc/sign"), metadata={"items": CONTROLLER_CHOICES}
+    )
+    chunk_size: int = field(default=50, metadata={"min": 1})
+    worst: int = field(default=2, metadata={"min": 0})  #: MCAP logs of the worst per controller
+    success_error: float = field(default=2e-3, metadata={"gt": 0.0})  #: rad, steady error bound
+    ranges: Ranges = field(default_factory=Ranges)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+
+    def episodes(self) -> list[EpisodeConfig]:
+        ds = draws(self.draws, self.seed, self.ranges)
+        return [episode_for(self.episode, c, d) for c in self.controllers for d in ds]
+
+
+def _success(r: dict, bound: float) -> bool:
+    return r["status"] == "ok" and r["steady_error"] is not None and r["steady_error"] <= bound
+
+
+def boxplots(rows: list[dict], controllers: list[str], path: Path) -> Path:
+    metrics = [
+        ("steady_error", "steady-state error after the load (rad)", True),
+        ("settling_5pct_s", "5 % settling time (s)", False),
+        ("chattering_Nm", "torque chattering, RMS Δτ (N·m)", True),
+    ]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.5))
+    for ax, (key, label, log) in zip(axes, metrics, strict=True):
+        data = [
+            [
+                r[key]
+                for r in rows
+                if r["controller"] == c and r[key] is not None and r["status"] == "ok"
+            ]
+            for c in controllers
+        ]
+        ax.boxplot([d if d else [np.nan] for d in data], tick_labels=controllers, showfliers=True)
+        ax.set_title(label, fontsize=10)
+        if log:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.robustness", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument("--config", type=Path, default=CONFIG_DIR / "robustness.toml")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument(
+        "--episodes", type=int, default=None, help="draws per controller (default: config)"
+    )
+    ap.add_argument(
+        "--scheduler", default="local", help="'local' (this process) or tcp://HOST:PORT (Dask)"
+    )
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        overrides = list(args.overrides)
+        if args.episodes is not None:
+            if args.episodes < 1:
+                raise ConfigError(f"--episodes = {args.episodes}: must be ≥ 1")
+            overrides.append(f"draws={args.episodes}")
+        cfg = load_experiment(args.config, overrides, cls=RobustnessConfig)
+        cfg.ranges.check()
+        if not (args.scheduler == "local" or args.scheduler.startswith("tcp://")):
+            raise ConfigError(f"--scheduler {args.scheduler!r}: must be 'local' or tcp://HOST:PORT")
+        episodes = cfg.episodes()
+        for ep in episodes:
+            validate(ep)
+    except ConfigError as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+
+    out = args.out if args.out is not None else default_out("robustness")
+    out.mkdir(parents=True, exist_ok=True)
+    info = {"config": to_dict(cfg), "scheduler": args.scheduler, "versions": versions()}
+    (out / "run.json").write_text(json.dumps(_json_safe(info), indent=2))
+    t0 = time.perf_counter()
+    rows = run_sweep(
+        episodes, scheduler=args.scheduler, chunk_size=cfg.chunk_size, progress=not args.no_progress
+    )
+    wall = time.perf_counter() - t0
+
+    with open(out / "episodes.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    controllers = list(cfg.controllers)
+    boxplots(rows, controllers, out / "boxplots.png")
+
+    header = [
+        "controller", "episodes", "diverged", "success", "median steady err (rad)",
+        "p95 steady err", "median chatter (N·m)",
+    ]  # fmt: skip
+    table = []
+    for c in controllers:
+        rs = [r for r in rows if r["controller"] == c]
+        ok = [r for r in rs if r["status"] == "ok"]
+        errs = np.array([r["steady_error"] for r in ok if r["steady_error"] is not None])
+        ch = np.array([r["chattering_Nm"] for r in ok])
+        n_ok = sum(_success(r, cfg.success_error) for r in rs)
+        table.append([
+            c, str(len(rs)), str(len(rs) - len(ok)), f"{100 * n_ok / len(rs):.1f} %",
+            f"{np.median(errs):.3g}" if errs.size else "n/a",
+            f"{np.percentile(errs, 95):.3g}" if errs.size else "n/a",
+            f"{np.median(ch):.3g}" if ch.size else "n/a",
+        ])  # fmt: skip
+
+    logged = log_worst(cfg, rows, out)
+    diverged = sum(r["status"] != "ok" for r in rows)
+    md = [
+        "# Robustness study",
+        "",
+        f"{cfg.draws} draws × {len(controllers)} controllers = {len(rows)} episodes of "
+        f"{cfg.episode.duration:g} s, seed {cfg.seed}, scheduler `{args.scheduler}`, "
+        f"{wall:.1f} s. Ranges: payload {list(cfg.ranges.payload_mass)} kg, mass scale "
+        f"{list(cfg.ranges.mass_scale)}, load {list(cfg.ranges.load_torque)} N·m per joint at "
+        f"t in {list(cfg.ranges.load_time)} s.",
+        "",
+        "Success: the episode completes and its steady-state error after the load (largest "
+        f"|mean| over the last second) is ≤ {cfg.success_error:g} rad. "
+        f"Diverged episodes: {diverged}.",
+        "",
+        markdown_table(header, table),
+        "",
+        "![box plots](boxplots.png)",
+        "",
+        "Full MCAP logs of the worst episodes: "
+        + (", ".join(f"`{p.name}`" for p in logged) or "none"),
+        "",
+    ]
+    (out / "summary.md").write_text("\n".join(md))
+    print()
+    print(text_table(header, table))
+    print(f"\n{len(rows)} episodes in {wall:.1f} s, {diverged} diverged; wrote {out}")
+    return 0
+
+
+def log_worst(cfg: RobustnessConfig, rows: list[dict], out: Path) -> list[Path]:
+    """Re-run the worst episodes of each controller (same config and seed: same numbers) and
+    write their full MCAP logs."""
+    if cfg.worst == 0:
+        return []
+    try:
+        from puma_ismc.logs import write_mcap
+    except ImportError:  # pragma: no cover
+        return []
+    from puma_ismc.episode import run_episode
+
+    by_name = {e.name: e for e in cfg.episodes()}
+    paths = []
+    (out / "worst").mkdir(exist_ok=True)
+
+    def badness(r: dict) -> float:
+        return np.inf if r["status"] != "ok" or r["steady_error"] is None else r["steady_error"]
+
+    for c in cfg.controllers:
+        rs = sorted((r for r in rows if r["controller"] == c), key=badness, reverse=True)
+        for r in rs[: cfg.worst]:
+            rec = run_episode(dataclasses.replace(by_name[r["episode"]]))
+            paths.append(write_mcap(rec, out / "worst" / f"{rec.name}.mcap"))
+    return paths
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

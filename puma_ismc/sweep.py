@@ -1,0 +1,170 @@
+"""Monte-Carlo sweeps: sample episodes, run them in chunks here or on a Dask cluster.
+
+Per-episode seeds come from ``numpy.random.SeedSequence(root).spawn``, and every chunk runs
+through :func:`puma_ismc.batch.run_batch`, whose results equal ``run_episode``'s bit for bit.
+So an episode's numbers do not depend on the chunk it landed in or the machine that ran it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from puma_ismc.batch import run_batch
+from puma_ismc.config import ConfigError, EpisodeConfig, LoadConfig, VariationConfig
+from puma_ismc.episode import Recording
+from puma_ismc.metrics import compute
+
+
+def _range(default: tuple[float, float], **meta) -> object:
+    return field(default=default, metadata={"len": 2, **meta})
+
+
+@dataclass(frozen=True)
+class Ranges:
+    """Uniform ranges [lo, hi] of the sampled quantities (kg, factor, N·m per joint, s)."""
+
+    payload_mass: tuple[float, float] = _range((0.0, 5.0))
+    mass_scale: tuple[float, float] = _range((0.8, 1.2))
+    load_torque: tuple[float, float] = _range((0.0, 15.0))
+    load_time: tuple[float, float] = _range((3.0, 7.0))
+
+    def check(self) -> None:
+        for f in dataclasses.fields(self):
+            lo, hi = getattr(self, f.name)
+            if lo > hi:
+                raise ConfigError(f"ranges.{f.name} = [{lo}, {hi}]: must be [lo, hi] with lo ≤ hi")
+        if self.payload_mass[0] < 0 or self.mass_scale[0] <= 0 or self.load_time[0] < 0:
+            raise ConfigError("ranges: payload_mass and load_time must be ≥ 0, mass_scale > 0")
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One sampled condition, shared by every controller (common random numbers)."""
+
+    index: int
+    seed: int
+    payload_mass: float
+    mass_scale: float
+    load_time: float
+    load_torque: tuple[float, float, float]
+
+
+def draws(n: int, root_seed: int, ranges: Ranges = Ranges()) -> list[Draw]:
+    """n conditions from ``SeedSequence(root_seed).spawn(n)``: draw i depends only on (root, i)."""
+    out = []
+    for i, ss in enumerate(np.random.SeedSequence(root_seed).spawn(n)):
+        rng = np.random.default_rng(ss)
+        out.append(
+            Draw(
+                index=i,
+                seed=int(ss.generate_state(1)[0]),
+                payload_mass=float(rng.uniform(*ranges.payload_mass)),
+                mass_scale=float(rng.uniform(*ranges.mass_scale)),
+                load_time=float(rng.uniform(*ranges.load_time)),
+                load_torque=tuple(float(v) for v in rng.uniform(*ranges.load_torque, 3)),
+            )
+        )
+    return out
+
+
+def episode_for(base: EpisodeConfig, controller: str, draw: Draw) -> EpisodeConfig:
+    """``base`` with the draw's seed, variation and load, and the controller ("ismc/sat", ...)."""
+    kind, _, sw = controller.partition("/")
+    ctrl = dataclasses.replace(base.controller, kind=kind, **({"switching": sw} if sw else {}))
+    return dataclasses.replace(
+        base,
+        name=f"{controller.replace('/', '_')}-{draw.index:05d}",
+        seed=draw.seed,
+        controller=ctrl,
+        variation=VariationConfig(draw.payload_mass, draw.mass_scale),
+        load=LoadConfig(enabled=True, time=draw.load_time, torque=draw.load_torque),
+    )
+
+
+def _max(values) -> float | None:
+    """Largest finite value, or None if there is none (NaN: undefined, inf: never settled)."""
+    v = np.asarray(values, float)
+    if np.isinf(v).any():
+        return None
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else None
+
+
+def row(rec: Recording, m: dict | None = None) -> dict:
+    """One flat table row of an episode: its condition and headline metrics (None: undefined,
+    or for the settling time: never settled)."""
+    m = m if m is not None else compute(rec)
+    c = rec.config
+    post = np.abs(m["post_load"]["mean"])
+    return {
+        "episode": rec.name,
+        "controller": c.controller.kind
+        + (f"/{c.controller.switching}" if c.controller.kind == "ismc" else ""),
+        "seed": c.seed,
+        "payload_mass": c.variation.payload_mass,
+        "mass_scale": c.variation.mass_scale,
+        "load_time": c.load.time,
+        "load_1": c.load.torque[0],
+        "load_2": c.load.torque[1],
+        "load_3": c.load.torque[2],
+        "status": rec.status,
+        "steps": len(rec.t),
+        "steady_error": _max(post),
+        "settling_5pct_s": _max(m["settling_5pct_s"]),
+        "overshoot_pct": _max(m["overshoot_pct"]),
+        "load_peak": _max(m["load_peak"]),
+        "IAE": float(np.sum(m["IAE"])),
+        "chattering_Nm": float(max(m["chattering_Nm"])),
+        "peak_torque_Nm": float(max(m["peak_torque_Nm"])),
+        "saturation_s": float(max(m["saturation_s"])),
+    }
+
+
+def run_chunk(cfgs: Sequence[EpisodeConfig]) -> list[dict]:
+    """Run a chunk of episodes in one batch and return their table rows (a Dask task)."""
+    return [row(r) for r in run_batch(list(cfgs))]
+
+
+def chunks(items: Sequence, size: int) -> list[list]:
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
+
+
+def run_sweep(
+    cfgs: Sequence[EpisodeConfig],
+    *,
+    scheduler: str = "local",
+    chunk_size: int = 32,
+    progress: bool = True,
+) -> list[dict]:
+    """Run ``cfgs`` in chunks, in this process (``scheduler="local"``) or on the Dask scheduler at
+    ``tcp://HOST:PORT``; returns rows in the order of ``cfgs``, whatever order chunks finish in."""
+    from tqdm import tqdm
+
+    parts = chunks(list(cfgs), chunk_size)
+    results: list[list[dict] | None] = [None] * len(parts)
+    bar = tqdm(total=len(cfgs), unit="ep", desc="episodes", disable=not progress)
+    try:
+        if scheduler == "local":
+            for i, part in enumerate(parts):
+                results[i] = run_chunk(part)
+                bar.update(len(part))
+        elif scheduler.startswith("tcp://"):
+            from dask.distributed import Client, as_completed
+
+            with Client(scheduler, timeout="30s") as client:
+                futures = {
+                    client.submit(run_chunk, part, pure=False): i for i, part in enumerate(parts)
+                }
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    results[i] = fut.result()
+                    bar.update(len(parts[i]))
+        else:
+            raise ConfigError(f"scheduler = {scheduler!r}: must be 'local' or tcp://HOST:PORT")
+    finally:
+        bar.close()
+    return [r for part in results for r in part]  # type: ignore[union-attr]
