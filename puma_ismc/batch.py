@@ -27,6 +27,7 @@ from puma_ismc.episode import (
     make_controller,
     plan_episode,
     prepare_plant,
+    spec_columns,
 )
 
 
@@ -108,9 +109,11 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
 
     ctrl = batched_controller(cfgs)
     ctrl.reset((B, 3))
-    E, S, TAU0 = (np.empty((n, B, 3)) for _ in range(3))
-    TAU = np.empty((n, B, m.nu))
-    STATE = np.empty((n, B, batch.nstate))
+    # (B, n, ...) so that each episode's rows are contiguous at the end
+    E, S, TAU0 = (np.empty((B, n, 3)) for _ in range(3))
+    TAU = np.empty((B, n, m.nu))
+    cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
+    STATE = np.empty((B, n, len(cols)))
     state = batch.state
     bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
     max_qd = cfgs[0].max_qd
@@ -121,15 +124,18 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
 
     for k in range(n):
         u = ctrl(t[k], qpos + nq[k], qvel + nqd[k], ref_pos[k], ref_vel[k], ref_acc[k])
-        ctrl_b[alive] = u[alive]
+        if ids is None:
+            ctrl_b[:] = u
+        else:
+            ctrl_b[ids] = u[ids]
         if k in changes:
             qfrc[alive] = neg_load[k][alive]
-        STATE[k] = state
-        E[k] = ctrl.e
-        S[k] = ctrl.s
-        TAU0[k] = ctrl.tau0
+        STATE[:, k] = state[:, cols]
+        E[:, k] = ctrl.e
+        S[:, k] = ctrl.s
+        TAU0[:, k] = ctrl.tau0
         batch.step(ids, nstep=substeps)
-        TAU[k] = force
+        TAU[:, k] = force
         if k % 10 == 9:
             warn = batch.warning[:, bad, 1]
             qd_max = np.abs(qvel).max(axis=1)
@@ -147,20 +153,8 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
     for i, (cfg, plan) in enumerate(zip(cfgs, plans, strict=True)):
         sl = slice(0, int(k_end[i]))
         status = "ok" if not messages[i] else "diverged"
-        recs.append(
-            finish(
-                cfg,
-                plan,
-                models[i],
-                STATE[sl, i].copy(),
-                E[sl, i].copy(),
-                S[sl, i].copy(),
-                TAU0[sl, i].copy(),
-                TAU[sl, i].copy(),
-                status,
-                messages[i],
-            )  # fmt: skip
-        )
+        rows = (STATE[i, sl], E[i, sl], S[i, sl], TAU0[i, sl], TAU[i, sl])
+        recs.append(finish(cfg, plan, models[i], *rows, status, messages[i]))
     return recs
 
 

@@ -38,10 +38,28 @@ ARRAYS = (
     "load",  # τ_l, N·m
     "x", "x_ref",  # wrist centre and its reference, m, eq. 25 frame
     "saturated",  # |tau_cmd| > limit, bool
-    "state",  # MuJoCo mjSTATE_INTEGRATION input of the step: state, ctrl, qfrc_applied
+    "state",  # MuJoCo state (STATE_SPEC) input of the step: time, q, q̇, warmstart, ctrl, load
 )  # fmt: skip
 
-STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_S = mujoco.mjtState
+#: What ``state`` records per step: every part of mjSTATE_INTEGRATION that can change in an
+#: episode of this harness. The rest (xfrc_applied, mocap, eq_active, userdata, plugin state)
+#: keeps its model default, and leaving it out cuts the record from 70 to 16 numbers per step.
+STATE_SPEC = int(
+    _S.mjSTATE_TIME | _S.mjSTATE_QPOS | _S.mjSTATE_QVEL | _S.mjSTATE_ACT | _S.mjSTATE_HISTORY
+    | _S.mjSTATE_WARMSTART | _S.mjSTATE_CTRL | _S.mjSTATE_QFRC_APPLIED
+)  # fmt: skip
+
+
+def spec_columns(m: mujoco.MjModel, spec: int, within: int) -> np.ndarray:
+    """Columns of a ``within`` state vector (mj_getState layout) that make up ``spec``."""
+    cols = []
+    for i in range(int(_S.mjNSTATE)):
+        bit = 1 << i
+        if spec & bit:
+            start = mujoco.mj_stateSize(m, within & (bit - 1))
+            cols.append(np.arange(start, start + mujoco.mj_stateSize(m, bit)))
+    return np.concatenate(cols)
 
 
 @dataclass
@@ -238,8 +256,8 @@ def finish(
 ) -> Recording:
     """Assemble the recording from the loop's rows (already cut to the steps that ran).
 
-    ``state[k]`` is the full mjSTATE_INTEGRATION input of step k (state, ctrl, qfrc_applied),
-    so q, q̇ and the commanded torque are read from it.
+    ``state[k]`` is the STATE_SPEC input of step k (time, q, q̇, warmstart, ctrl,
+    qfrc_applied), so q, q̇ and the commanded torque are read from it.
     """
     k_end = len(state)
     sl = slice(0, k_end)
@@ -271,7 +289,7 @@ def finish(
         "timestep": m.opt.timestep,
         "integrator": cfg.physics.integrator,
         "substeps": plan.substeps,
-        "state_spec": int(STATE_SPEC),
+        "state_spec": STATE_SPEC,
     }
     return Recording(cfg.name, cfg, arrays, status, message, meta)
 
