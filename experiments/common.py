@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from puma_ismc import figures, report
+from puma_ismc import figures, live, replay, report
 from puma_ismc.config import ConfigError, ExperimentConfig, load_experiment, to_dict
 from puma_ismc.disturbances import ModelVariation, build_plant
-from puma_ismc.episode import Recording, run_episode, validate
+from puma_ismc.episode import EpisodeAborted, Recording, run_episode, validate
+from puma_ismc.logs import write_mcap
 from puma_ismc.metrics import compute
 from puma_ismc.provenance import versions
 
@@ -57,6 +58,15 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
         "--no-serve", action="store_true", help="write the files and exit (no replay server)"
     )
     ap.add_argument("--no-mcap", action="store_true", help="skip MCAP logs and the HTML replay")
+    ap.add_argument(
+        "--live",
+        action="store_true",
+        help="stream the headline episode to Foxglove over a WebSocket on 127.0.0.1, paced at "
+        "real time",
+    )
+    ap.add_argument(
+        "--port", type=int, default=None, help="Meshcat port (default 7000 or next free)"
+    )
     return ap
 
 
@@ -109,12 +119,21 @@ def run_experiment(
     (out / "run.json").write_text(json.dumps(_json_safe(run_info), indent=2))
 
     plant = build_plant(ModelVariation(cfg.variation.payload_mass, cfg.variation.mass_scale))
+    config_text = Path(args.config).read_text()
     recs: list[Recording] = []
     metrics: dict[str, dict] = {}
     t_all = time.perf_counter()
     for i, ep in enumerate(episodes, start=1):
         t0 = time.perf_counter()
-        rec = run_episode(ep, plant)
+        try:
+            rec = run_episode(ep, plant)
+        except EpisodeAborted as exc:  # finalize what ran, then stop
+            part = exc.recording
+            part.save_npz(out / f"{part.name}.npz")
+            if not args.no_mcap:
+                write_mcap(part, out / f"{part.name}.mcap", model=plant, config_text=config_text)
+            print(f"\n{part.name}: {part.message}; its {len(part.t)} steps are in {out}")
+            raise SystemExit(130 if part.status == "interrupted" else 1) from exc
         rec.save_npz(out / f"{rec.name}.npz")
         m = compute(rec)
         metrics[rec.name] = {
@@ -182,7 +201,35 @@ def run_experiment(
         print(f"  fails: {c.claim} — {c.episode} ({c.measured})")
     print(f"\nwrote {out} ({time.perf_counter() - t_all:.1f} s): report.md, metrics.json, "
           f"{len(figs)} figures, {len(recs)} .npz")  # fmt: skip
+    if args.no_mcap:
+        return result
+
+    t0 = time.perf_counter()
+    mcaps = [
+        write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text) for r in recs
+    ]
+    head = headline(recs)
+    scene = replay.build_replay(head, model=plant)
+    html = replay.write_html(scene, out / "replay.html")
+    print(f"MCAP logs ({time.perf_counter() - t0:.1f} s; open in Foxglove with "
+          f"assets/foxglove_layout.json):")  # fmt: skip
+    for p in mcaps:
+        print(f"  {p}")
+    print(f"replay of {head.name}: {html}")
+    if args.live:
+        live.stream_live(head, model=plant, wait_for_subscriber=60.0, hold=args.no_serve)
+    if not args.no_serve:
+        replay.serve_forever(scene, port=args.port)
     return result
+
+
+def headline(recs: list[Recording]) -> Recording:
+    """The episode a run's replay shows: the paper's controller (ISMC with sat), else the first."""
+    for r in recs:
+        c = r.config.controller
+        if c.kind == "ismc" and c.switching == "sat":
+            return r
+    return recs[0]
 
 
 FIGURES = (

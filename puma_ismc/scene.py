@@ -1,0 +1,214 @@
+"""Geometry and poses of the arm for the viewers (Foxglove ``/scene`` + ``/tf``, Meshcat replay).
+
+Both viewers draw the same thing, so the extraction lives here: :func:`visual_geoms` lists the
+MJCF's visual geoms in their body frames, :func:`body_poses` rebuilds every body's world pose from
+recorded MuJoCo states, and :func:`to_world` maps eq. 25 points (the ``base`` frame, z down) to the
+world frame (z up). :func:`plant_xml` writes a compiled plant back as MJCF, so that a log carries
+the exact model it was recorded with.
+
+Units: m, quaternions (w, x, y, z) as in MuJoCo, colours RGBA in [0, 1].
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from puma_ismc.model import BASE, WRIST_JOINTS, load_spec
+
+GeomKind = Literal["plane", "sphere", "capsule", "ellipsoid", "cylinder", "box"]
+
+_KINDS: dict[int, GeomKind] = {
+    int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+}
+
+#: Side length (m) drawn for an infinite MuJoCo plane (size 0).
+INFINITE_PLANE_SIZE = 4.0
+#: Thickness (m) of the slab that stands in for a plane; its top face is the plane.
+PLANE_THICKNESS = 0.002
+
+
+@dataclass(frozen=True)
+class VisualGeom:
+    """One visual geom in its body's frame.
+
+    ``size`` is MuJoCo's ``geom_size``: sphere (r, -, -); capsule and cylinder (r, half-length, -)
+    along the geom's z; ellipsoid and box half-extents (x, y, z); plane (half-x, half-y, grid).
+    ``pos`` (m) and ``quat`` (w, x, y, z) place the geom in the frame of ``body``.
+    """
+
+    name: str
+    body: str  #: body (frame) name; "world" for static geoms
+    kind: GeomKind
+    size: tuple[float, float, float]
+    pos: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+    def plane_extent(self) -> tuple[float, float]:
+        """Full side lengths (m) to draw a plane with."""
+        sx, sy = self.size[0], self.size[1]
+        return (
+            2 * sx if sx > 0 else INFINITE_PLANE_SIZE,
+            2 * sy if sy > 0 else INFINITE_PLANE_SIZE,
+        )
+
+
+def visual_geoms(m: mujoco.MjModel, groups: Sequence[int] = (0, 1, 2)) -> list[VisualGeom]:
+    """The geoms MuJoCo's viewer shows by default (``groups``, alpha > 0), in body frames.
+
+    Geoms of an unsupported type (meshes, height fields, SDFs) are skipped with a warning.
+    """
+    out: list[VisualGeom] = []
+    skipped: list[str] = []
+    for g in range(m.ngeom):
+        name = m.geom(g).name or f"geom{g}"
+        if int(m.geom_group[g]) not in groups or m.geom_rgba[g, 3] <= 0:
+            continue
+        kind = _KINDS.get(int(m.geom_type[g]))
+        if kind is None:
+            skipped.append(name)
+            continue
+        out.append(
+            VisualGeom(
+                name=name,
+                body=m.body(int(m.geom_bodyid[g])).name,
+                kind=kind,
+                size=tuple(float(v) for v in m.geom_size[g]),
+                pos=tuple(float(v) for v in m.geom_pos[g]),
+                quat=tuple(float(v) for v in m.geom_quat[g]),
+                rgba=tuple(float(v) for v in m.geom_rgba[g]),
+            )
+        )
+    if skipped:
+        warnings.warn(f"geoms not drawn (unsupported type): {', '.join(skipped)}", stacklevel=2)
+    return out
+
+
+def body_names(m: mujoco.MjModel) -> list[str]:
+    """Names of all bodies except the world body, in MuJoCo's order (the ``/tf`` child frames)."""
+    return [m.body(b).name for b in range(1, m.nbody)]
+
+
+def body_poses(
+    m: mujoco.MjModel, states: np.ndarray, spec: int, rows: np.ndarray | Sequence[int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """World poses of every non-world body at recorded MuJoCo states.
+
+    ``states`` has one ``mj_getState(spec)`` vector per row; ``rows`` picks some (default all).
+    Returns positions (n, nbody - 1, 3) in m and quaternions (n, nbody - 1, 4) (w, x, y, z), in
+    the order of :func:`body_names`. Exact: ``mj_setState`` + ``mj_kinematics`` per row.
+    """
+    idx = np.arange(len(states)) if rows is None else np.asarray(rows, dtype=int)
+    d = mujoco.MjData(m)
+    pos = np.empty((len(idx), m.nbody - 1, 3))
+    quat = np.empty((len(idx), m.nbody - 1, 4))
+    for i, k in enumerate(idx):
+        mujoco.mj_setState(m, d, states[k], spec)
+        mujoco.mj_kinematics(m, d)
+        pos[i] = d.xpos[1:]
+        quat[i] = d.xquat[1:]
+    return pos, quat
+
+
+def base_frame(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """World position (m) and rotation matrix of eq. 25's frame (the fixed ``base`` body)."""
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    b = m.body(BASE).id
+    return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
+
+
+def to_world(m: mujoco.MjModel, x: np.ndarray) -> np.ndarray:
+    """Points (n, 3) in eq. 25's frame (m) → world frame: ``p_base + R_base @ x``."""
+    p, R = base_frame(m)
+    return np.asarray(x, float) @ R.T + p
+
+
+def downsample_path(points: np.ndarray, max_points: int = 2000) -> np.ndarray:
+    """At most ``max_points`` rows of a path, evenly spaced, always keeping the last one."""
+    n = len(points)
+    if n <= max_points:
+        return np.asarray(points)
+    step = -(-n // (max_points - 1))
+    idx = np.r_[np.arange(0, n, step), n - 1]
+    return np.asarray(points)[np.unique(idx)]
+
+
+#: A path shorter than this (m) is drawn as a marker sphere (a constant reference).
+POINT_PATH_EXTENT = 1e-3
+#: Radius (m) of that marker.
+MARKER_RADIUS = 0.015
+
+
+def is_point(points: np.ndarray) -> bool:
+    """True if the path stays within :data:`POINT_PATH_EXTENT` of its first point."""
+    return len(points) > 0 and float(np.abs(points - points[0]).max()) < POINT_PATH_EXTENT
+
+
+def plant_xml(m: mujoco.MjModel, *, check: bool = True) -> str:
+    """The compiled plant ``m`` as MJCF text that compiles back to the same model.
+
+    MuJoCo cannot save XML for a model compiled from an edited ``MjSpec`` (``mj_saveLastXML``
+    needs the XML loader), so this starts from the arm's MJCF (wrist locked or free, matching
+    ``m``), adds the joint-less bodies ``m`` has and the file lacks (a payload), and copies every
+    body's inertial (mass, centre of mass, principal inertia) from ``m``. MuJoCo's XML writer
+    prints 6 significant digits, so the round trip agrees to about 1e-6 relative (attach the MJB,
+    ``mj_saveModel``, for a bit-exact copy). With ``check`` the text is compiled and compared with
+    ``m`` (:func:`model_difference`, rtol 1e-5); a mismatch (a variation this does not know) warns.
+    """
+    joints = {m.joint(j).name for j in range(m.njnt)}
+    spec = load_spec(wrist="free" if set(WRIST_JOINTS) <= joints else "locked")
+    for b in range(1, m.nbody):
+        name = m.body(b).name
+        sb = spec.body(name)
+        if sb is None:
+            parent = spec.body(m.body(int(m.body_parentid[b])).name)
+            if parent is None or m.body_jntnum[b] or m.body_geomnum[b]:
+                warnings.warn(f"plant_xml: cannot reproduce body {name!r}", stacklevel=2)
+                continue
+            sb = parent.add_body(name=name, pos=m.body_pos[b], quat=m.body_quat[b])
+        elif m.body_mass[b] == 0:
+            continue  # no inertial in the file (a fixed frame such as the base); keep it so
+        sb.mass = float(m.body_mass[b])
+        sb.ipos = m.body_ipos[b]
+        sb.iquat = m.body_iquat[b]
+        sb.inertia = m.body_inertia[b]
+        sb.fullinertia = [np.nan] * 6  # use the principal (diagonal) inertia set above
+        sb.explicitinertial = True
+    xml = spec.to_xml()
+    if check:
+        diff = model_difference(m, mujoco.MjModel.from_xml_string(xml), rtol=1e-5, atol=1e-6)
+        if diff:
+            warnings.warn(f"plant_xml: the MJCF differs from the plant: {diff}", stacklevel=2)
+    return xml
+
+
+def model_difference(
+    a: mujoco.MjModel, b: mujoco.MjModel, *, rtol: float = 1e-9, atol: float = 1e-12
+) -> str:
+    """Empty if ``a`` and ``b`` agree in structure and in the arrays that set the dynamics and the
+    drawing (``np.allclose`` with ``rtol``, ``atol``), else a short note on the first difference."""
+    for size in ("nq", "nv", "nu", "nbody", "ngeom", "njnt"):
+        if getattr(a, size) != getattr(b, size):
+            return f"{size} {getattr(a, size)} != {getattr(b, size)}"
+    fields = (
+        "body_pos", "body_quat", "body_mass", "body_ipos", "body_inertia", "dof_armature",
+        "dof_damping", "jnt_axis", "geom_size", "geom_pos", "geom_quat", "geom_rgba",
+        "actuator_ctrlrange", "actuator_forcerange", "actuator_gear",
+    )  # fmt: skip
+    for name in fields:
+        x, y = getattr(a, name), getattr(b, name)
+        if not np.allclose(x, y, rtol=rtol, atol=atol):
+            return f"{name} differs by up to {np.abs(x - y).max():.3g}"
+    return ""

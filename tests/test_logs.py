@@ -1,0 +1,368 @@
+"""MCAP episode logs: exact round trip, validation, bad and truncated files, live streaming."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import foxglove
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from puma_ismc import logs, scene
+from puma_ismc.config import (
+    ControllerConfig,
+    EpisodeConfig,
+    LoadConfig,
+    ReferenceConfig,
+    VariationConfig,
+    from_dict,
+    to_dict,
+)
+from puma_ismc.episode import prepare_plant, run_episode
+
+ROW_ARRAYS = (
+    "t", "q", "qd", "tau", "e", "s", "tau_cmd", "tau0", "load", "saturated", "q_ref", "qd_ref",
+    "x", "x_ref", "q_meas", "qd_meas",
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def rec():
+    """1 s joint-space episode with a load step at 0.5 s (saturates at the start)."""
+    return run_episode(EpisodeConfig(name="joint", duration=1.0, seed=7, load=LoadConfig(time=0.5)))
+
+
+@pytest.fixture(scope="module")
+def task_rec():
+    """Task-space circle on a plant with a 2 kg payload and heavier links."""
+    cfg = EpisodeConfig(
+        name="task",
+        space="task",
+        duration=0.6,
+        seed=3,
+        reference=ReferenceConfig(kind="circle"),
+        controller=ControllerConfig(Kp=5000, Kd=1000, K0=600, K1=500, K2=2000),
+        variation=VariationConfig(payload_mass=2.0, mass_scale=1.2),
+    )
+    return run_episode(cfg)
+
+
+@pytest.fixture(scope="module")
+def written(rec, tmp_path_factory):
+    return logs.write_mcap(rec, tmp_path_factory.mktemp("logs") / "joint.mcap")
+
+
+def assert_same_arrays(ep_arrays, rec_arrays, n=None):
+    for k in ROW_ARRAYS:
+        a, b = ep_arrays[k], rec_arrays[k] if n is None else rec_arrays[k][:n]
+        assert a.dtype == b.dtype, k
+        assert a.shape == b.shape, k
+        assert np.array_equal(a, b), k  # bit-exact: protobuf doubles and repr-JSON
+
+
+def test_round_trip_is_exact(rec, written):
+    ep = logs.read_episode(written)
+    assert ep.complete
+    assert set(ep.arrays) == set(ROW_ARRAYS)
+    assert_same_arrays(ep.arrays, rec.arrays)
+    assert ep.q is ep.arrays["q"]
+
+
+def test_round_trip_task_space_with_payload(task_rec, tmp_path):
+    ep = logs.read_episode(logs.write_mcap(task_rec, tmp_path / "task.mcap"))
+    assert_same_arrays(ep.arrays, task_rec.arrays)
+    plant = prepare_plant(task_rec.config)
+    assert scene.model_difference(ep.model(), plant) == ""  # the MJB is the exact plant
+    xml_model = mujoco.MjModel.from_xml_string(ep.model_xml)
+    assert "payload" in ep.model_xml
+    assert scene.model_difference(xml_model, plant, rtol=1e-5, atol=1e-6) == ""
+
+
+def test_log_times_are_simulated_time(rec, written):
+    with open(written, "rb") as f:
+        reader = make_reader(f)
+        times = {}
+        for _, channel, msg in reader.iter_messages():
+            times.setdefault(channel.topic, []).append(msg.log_time)
+            assert msg.publish_time == msg.log_time
+    expected = np.rint(rec.t * 1e9).astype(np.int64).tolist()
+    for topic in logs.ROW_TOPICS:
+        assert times[topic] == expected, topic
+    assert times["/scene"] == [0]
+    assert times["/tf"] == expected[::10]  # ≤ 100 Hz at the 1 kHz control rate
+
+
+def test_tf_replays_recorded_states(rec, written):
+    ep = logs.read_episode(written)
+    m = prepare_plant(rec.config)
+    assert ep.tf.frames == tuple(scene.body_names(m))
+    d = mujoco.MjData(m)
+    for i, k in enumerate(range(0, len(rec.t), 10)):
+        mujoco.mj_setState(m, d, rec.state[k], rec.meta["state_spec"])
+        mujoco.mj_kinematics(m, d)
+        assert np.array_equal(ep.tf.positions[i], d.xpos[1:])
+        assert np.array_equal(ep.tf.quaternions[i], d.xquat[1:])
+    np.testing.assert_allclose(ep.tf.times, rec.t[::10], atol=1e-12)
+    # the base carries eq. 25's frame: world = p + R x for the wrist centre
+    R = np.diag([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(
+        scene.to_world(m, rec.x[:1]), (np.array([0, 0, 0.6718]) + R @ rec.x[0])[None]
+    )
+
+
+def test_metadata_and_attachments(rec, written):
+    ep = logs.read_episode(written)
+    assert ep.seed == 7
+    assert ep.status == "ok"
+    assert ep.name == "joint"
+    assert ep.config == rec.meta["config"]
+    assert from_dict(EpisodeConfig, ep.config) == rec.config
+    assert ep.versions == rec.meta["versions"]
+    for key in ("mujoco", "numpy", "puma_ismc", "git"):
+        assert ep.versions[key], key
+    assert ep.info["format_version"] == logs.FORMAT_VERSION
+    assert int(ep.info["rows"]) == len(rec.t)
+    assert json.loads(ep.attachments["config.json"]) == to_dict(rec.config)
+    assert set(ep.attachments) == {"model.xml", "model.mjb", "config.json"}
+
+
+def test_config_text_is_attached_as_toml(rec, tmp_path):
+    toml = 'name = "joint"\nduration = 1.0\n'
+    ep = logs.read_episode(logs.write_mcap(rec, tmp_path / "c.mcap", config_text=toml))
+    assert ep.attachments["config.toml"].decode() == toml
+    assert "config.json" not in ep.attachments
+
+
+def test_events(rec, written):
+    ep = logs.read_episode(written)
+    load = [e for e in ep.events if e.message.startswith("load step")]
+    assert [e.t for e in load] == [0.5]
+    assert "[10,10,10]" in load[0].message
+    sat = rec.saturated
+    for j in range(sat.shape[1]):
+        starts = [e for e in ep.events if e.message.startswith(f"joint {j + 1} saturated")]
+        ends = [e for e in ep.events if e.message.startswith(f"joint {j + 1} saturation ended")]
+        rises = np.flatnonzero(np.diff(np.r_[0, sat[:, j].astype(int)]) == 1)
+        falls = np.flatnonzero(np.diff(np.r_[sat[:, j].astype(int), 0]) == -1) + 1
+        assert [e.t for e in starts] == rec.t[rises].tolist()
+        assert [e.t for e in ends] == [rec.t[k] for k in falls if k < len(rec.t)]
+        assert all(e.level == "Warning" for e in starts)
+
+
+def test_diverged_episode_and_non_finite_values(rec, tmp_path):
+    arrays = {k: v.copy() for k, v in rec.arrays.items()}
+    arrays["e"][-1, 1] = np.nan
+    arrays["s"][-2, 0] = np.inf
+    bad = dataclasses.replace(
+        rec, arrays=arrays, status="diverged", message="diverged at t = 0.999 s: test"
+    )
+    ep = logs.read_episode(logs.write_mcap(bad, tmp_path / "div.mcap"))
+    assert ep.status == "diverged"
+    assert ep.events[-1].level == "Error"
+    assert ep.events[-1].message == "diverged at t = 0.999 s: test"
+    assert math.isclose(ep.events[-1].t, rec.t[-1])
+    assert np.isnan(ep.e[-1, 1]) and np.isnan(ep.s[-2, 0])  # written as JSON null
+    assert np.array_equal(ep.e[:-1], rec.e[:-1]) and np.array_equal(
+        ep.e[-1, [0, 2]], rec.e[-1, [0, 2]]
+    )
+
+
+def test_scene_update(rec, written):
+    m = prepare_plant(rec.config)
+    with open(written, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        [(_, _, _, update)] = list(reader.iter_decoded_messages(topics=["/scene"]))
+    ents = {e.id: e for e in update.entities}
+    geoms = scene.visual_geoms(m)
+    bodies = {g.body for g in geoms}
+    assert {f"body/{b}" for b in bodies} | {"reference_path", "path"} == set(ents)
+    for b in bodies:
+        e = ents[f"body/{b}"]
+        assert e.frame_id == b and e.frame_locked
+        mine = [g for g in geoms if g.body == b]
+        ncyl = sum(g.kind in ("cylinder", "capsule") for g in mine)
+        assert len(e.cylinders) == ncyl
+        assert len(e.spheres) == 2 * sum(g.kind == "capsule" for g in mine)
+    upper = next(g for g in geoms if g.name == "upper_arm")
+    cyl = ents["body/link2"].cylinders[
+        [g.name for g in geoms if g.body == "link2"].index("upper_arm")
+    ]
+    assert (cyl.size.x, cyl.size.z) == (2 * upper.size[0], 2 * upper.size[1])
+    ref = ents["reference_path"]  # constant reference: a marker at the target
+    assert ref.frame_id == "world" and not ref.lines
+    target = scene.to_world(m, rec.x_ref[:1])[0]
+    p = ref.spheres[0].pose.position
+    np.testing.assert_allclose((p.x, p.y, p.z), target)
+    actual = ents["path"].lines[0]
+    pts = np.array([(q.x, q.y, q.z) for q in actual.points])
+    np.testing.assert_allclose(pts, scene.downsample_path(scene.to_world(m, rec.x)))
+
+
+def test_scene_reference_circle_is_a_line(task_rec, tmp_path):
+    p = logs.write_mcap(task_rec, tmp_path / "circle.mcap")
+    with open(p, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        [(_, _, _, update)] = list(reader.iter_decoded_messages(topics=["/scene"]))
+    ref = next(e for e in update.entities if e.id == "reference_path")
+    pts = np.array([(q.x, q.y, q.z) for q in ref.lines[0].points])
+    m = prepare_plant(task_rec.config)
+    np.testing.assert_allclose(pts, scene.to_world(m, task_rec.x_ref))  # 600 rows: all kept
+    # an arc of the configured circle: horizontal, radius 0.1 m about the centre in world
+    ref_cfg = task_rec.config.reference
+    centre = scene.to_world(m, np.array([ref_cfg.center]))[0]
+    assert np.ptp(pts[:, 2]) < 1e-12
+    np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=1), ref_cfg.radius, rtol=1e-12)
+
+
+def test_pymcap_cli_doctor_accepts_the_file(written):
+    exe = Path(sys.executable).with_name("pymcap-cli")
+    exe = str(exe) if exe.exists() else shutil.which("pymcap-cli")
+    if exe is None:
+        pytest.fail("pymcap-cli is not installed (it is in the test extras)")
+    r = subprocess.run([exe, "doctor", str(written)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_truncated_file_warns_and_yields_a_prefix(rec, tmp_path):
+    p = logs.write_mcap(rec, tmp_path / "full.mcap", chunk_size=32 * 1024)
+    data = p.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    with pytest.warns(UserWarning, match=r"cut\.mcap: truncated or unfinished MCAP"):
+        ep = logs.read_episode(cut)
+    assert not ep.complete
+    n = len(ep.t)
+    assert 0 < n < len(rec.t)
+    assert_same_arrays(ep.arrays, rec.arrays, n)
+    assert ep.seed == 7 and "model.xml" in ep.attachments  # written before the messages
+
+
+def test_truncated_before_the_first_chunk(rec, written, tmp_path):
+    cut = tmp_path / "head.mcap"
+    cut.write_bytes(written.read_bytes()[:200])
+    with pytest.warns(UserWarning), pytest.raises(logs.LogError, match="head.mcap: truncated"):
+        logs.read_episode(cut)
+
+
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        (b"", "empty file"),
+        (b"PK\x03\x04 this is a zip file, not a log", r"not an MCAP file \(bad magic"),
+    ],
+)
+def test_not_an_mcap_file(tmp_path, content, match):
+    p = tmp_path / "x.mcap"
+    p.write_bytes(content)
+    with pytest.raises(logs.LogError, match=match) as info:
+        logs.read_episode(p)
+    assert str(p) in str(info.value)
+
+
+def test_missing_file_and_directory(tmp_path):
+    with pytest.raises(logs.LogError, match="nope.mcap: no such file"):
+        logs.read_episode(tmp_path / "nope.mcap")
+    with pytest.raises(logs.LogError, match="not a regular file"):
+        logs.read_episode(tmp_path)
+
+
+def test_foreign_mcap_lists_missing_channels(tmp_path):
+    p = tmp_path / "other.mcap"
+    ctx = foxglove.Context()
+    ch = foxglove.Channel("/imu", schema={"type": "object"}, context=ctx)
+    with foxglove.open_mcap(p, context=ctx):
+        ch.log({"a": 1}, log_time=0)
+        foxglove.Channel("/control", schema={"type": "object"}, context=ctx).log({}, log_time=1)
+    with pytest.raises(logs.LogError) as info:
+        logs.read_episode(p)
+    msg = str(info.value)
+    assert "not a puma_ismc episode log" in msg and str(p) in msg
+    missing = msg.split("missing channels: ")[1].split(", ")
+    assert missing == [t for t in logs.TOPICS if t not in ("/control", "/events")]
+
+
+def test_error_midway_leaves_a_finalized_readable_file(rec, tmp_path, monkeypatch):
+    real = logs.iter_messages
+
+    def failing(r, m=None, **kw):
+        for i, item in enumerate(real(r, m, **kw)):
+            if i == 2000:
+                raise RuntimeError("boom at message 2000")
+            yield item
+
+    monkeypatch.setattr(logs, "iter_messages", failing)
+    p = tmp_path / "fail.mcap"
+    with pytest.raises(RuntimeError, match="boom"):
+        logs.write_mcap(rec, p, chunk_size=16 * 1024)
+    with open(p, "rb") as f:
+        summary = make_reader(f).get_summary()  # footer and summary present: finalized
+    assert summary is not None and summary.statistics.message_count == 2000
+    with pytest.warns(UserWarning, match="writer stopped early .*boom"):
+        ep = logs.read_episode(p)
+    assert not ep.complete
+    assert ep.metadata[logs.META_ERROR]["messages_written"] == "2000"
+    n = len(ep.t)
+    assert 300 < n < len(rec.t)
+    assert_same_arrays(ep.arrays, rec.arrays, n)
+
+
+def test_committed_layout_is_generated():
+    assert logs.LAYOUT_PATH.read_text() == logs.layout_json(), (
+        "run `python -c 'from puma_ismc.logs import write_layout; write_layout()'`"
+    )
+    layout = json.loads(logs.layout_json())
+    text = json.dumps(layout)
+    for i in range(3):
+        for name in ("e", "tau", "tau0"):
+            assert f'"/control.{name}[{i}]"' in text
+    assert '"/scene"' in text
+
+
+def test_live_stream_advertises_and_sends_the_episode(rec):
+    from websockets.sync.client import connect
+
+    from puma_ismc.live import LiveStreamer
+
+    short = run_episode(EpisodeConfig(duration=0.5, seed=1))
+    with LiveStreamer(short, port=0, wait_for_subscriber=10.0) as live:
+        assert live.ws_url.startswith("ws://127.0.0.1:")
+        player = threading.Thread(target=live.run, daemon=True)
+        player.start()
+        with connect(live.ws_url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+            info = json.loads(ws.recv(timeout=10))
+            assert info["op"] == "serverInfo" and "time" in info["capabilities"]
+            channels = {}
+            while len(channels) < len(logs.TOPICS):
+                msg = json.loads(ws.recv(timeout=10))
+                if msg["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in msg["channels"]})
+            assert set(channels) == set(logs.TOPICS)
+            assert channels["/joint_states"]["schemaName"] == "foxglove.JointStates"
+            assert channels["/control"]["encoding"] == "json"
+            sub = {"id": 1, "channelId": channels["/control"]["id"]}
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
+            t0 = time.monotonic()
+            rows, clock = [], []
+            while len(rows) < len(short.t):
+                frame = ws.recv(timeout=5)
+                if isinstance(frame, bytes) and frame[0] == 1:  # message data
+                    rows.append(json.loads(frame[13:]))
+                elif isinstance(frame, bytes) and frame[0] == 2:  # server time
+                    clock.append(int.from_bytes(frame[1:9], "little"))
+            elapsed = time.monotonic() - t0
+        player.join(timeout=10)
+    assert [r["t"] for r in rows] == short.t.tolist()  # every row, from the start
+    assert rows[-1]["e"] == short.e[-1].tolist()
+    assert clock and clock == sorted(clock) and clock[-1] <= round(short.t[-1] * 1e9)
+    assert 0.35 < elapsed < 3.0  # paced at real time (0.5 s of simulated time)

@@ -1,0 +1,332 @@
+"""Meshcat replay: scene building, the CLI, the loopback-only server and real headless Chromium."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from puma_ismc import logs, replay, scene
+from puma_ismc.config import EpisodeConfig, ReferenceConfig
+from puma_ismc.episode import prepare_plant, run_episode
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",  # WebGL in software; never --disable-software-rasterizer
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+LINKS = ("link1", "link2", "link3")
+
+
+@pytest.fixture(scope="module")
+def rec():
+    """2 s sinusoid: every joint keeps moving for the whole replay."""
+    cfg = EpisodeConfig(
+        name="sine", duration=2.0, reference=ReferenceConfig(kind="sinusoid", omega=3.0)
+    )
+    return run_episode(cfg)
+
+
+@pytest.fixture(scope="module")
+def mcap(rec, tmp_path_factory):
+    return logs.write_mcap(rec, tmp_path_factory.mktemp("replay") / "sine.mcap")
+
+
+@pytest.fixture(scope="module")
+def rs(mcap):
+    return replay.build_replay(mcap)
+
+
+def test_replay_from_file_equals_replay_from_recording(rec, mcap, rs):
+    direct = replay.build_replay(rec)
+    assert rs.fps == direct.fps == 50.0
+    assert rs.bodies == direct.bodies == tuple(scene.body_names(prepare_plant(rec.config)))
+    assert len(rs.times) == int(2.0 * 50)  # 0 … 1.98 s
+    np.testing.assert_array_equal(rs.times, direct.times)
+    # /tf is every 10th row, the recording every row: frame k is row 20 k either way
+    np.testing.assert_array_equal(rs.positions, direct.positions)
+    np.testing.assert_array_equal(rs.quaternions, direct.quaternions)
+    np.testing.assert_array_equal(rs.reference_path, direct.reference_path)
+    assert [g.name for g in rs.geoms] == [g.name for g in direct.geoms]
+    assert rs.duration == pytest.approx(1.98)
+
+
+def test_fps_is_capped(rec):
+    with pytest.raises(replay.ReplayError, match="fps"):
+        replay.build_replay(rec, fps=120)
+    assert replay.build_replay(rec, fps=25).positions.shape[0] == 50
+
+
+def test_static_html_is_self_contained(rs, tmp_path):
+    p = replay.write_html(rs, tmp_path / "out" / "replay.html")
+    html = p.read_text()
+    assert "new MeshCat.Viewer" in html
+    assert "<script src" not in html and "<link" not in html  # nothing to fetch
+    assert 0.8e6 < len(html) < 5e6
+    rec = replay.SceneRecorder()
+    replay.draw(replay.meshcat.Visualizer(window=rec), rs)
+    assert rec.tree["meshcat"][replay.ROOT]["bodies"]["link2"]["upper_arm"].object is not None
+    assert rec.tree.animation is not None
+
+
+def test_cli_no_serve_writes_html(mcap, tmp_path, capsys):
+    out = tmp_path / "cli.html"
+    assert replay.main([str(mcap), "--no-serve", "--html", str(out)]) == 0
+    assert out.stat().st_size > 0.8e6
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_default_html_path(mcap, tmp_path):
+    p = tmp_path / "ep.mcap"
+    p.write_bytes(mcap.read_bytes())
+    assert replay.main([str(p), "--no-serve"]) == 0
+    assert (tmp_path / "ep.html").exists()
+
+
+@pytest.mark.parametrize("kind", ["missing", "not_mcap", "truncated", "foreign"])
+def test_cli_bad_input_exits_2(kind, mcap, tmp_path, capsys):
+    p = tmp_path / "bad.mcap"
+    if kind == "not_mcap":
+        p.write_text("<html>not a log</html>")
+    elif kind == "truncated":
+        p.write_bytes(mcap.read_bytes()[:-4000])
+    elif kind == "foreign":
+        import foxglove
+
+        ctx = foxglove.Context()
+        with foxglove.open_mcap(p, context=ctx):
+            foxglove.Channel("/other", context=ctx).log(b"x", log_time=0)
+    assert replay.main([str(p), "--no-serve", "--html", str(tmp_path / "o.html")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") or "\nerror: " in err
+    assert str(p) in err and "Traceback" not in err
+    assert not (tmp_path / "o.html").exists()
+
+
+def test_cli_partial_replays_a_truncated_log(rec, tmp_path, capsys):
+    full = logs.write_mcap(rec, tmp_path / "full.mcap", chunk_size=64 * 1024)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full.read_bytes()[: full.stat().st_size // 2])
+    assert replay.main([str(cut), "--no-serve", "--partial"]) == 0
+    assert "warning:" in capsys.readouterr().err
+    assert (tmp_path / "cut.html").exists()
+
+
+# ----------------------------------------------------------------------------- server
+
+
+def listening_sockets(pid: int) -> list[tuple[str, int]]:
+    """(address, port) of every TCP socket process ``pid`` listens on, from /proc."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        with contextlib.suppress(OSError):
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            if target.startswith("socket:["):
+                inodes.add(target[8:-1])
+    out = []
+    for table, family in (("/proc/net/tcp", socket.AF_INET), ("/proc/net/tcp6", socket.AF_INET6)):
+        with contextlib.suppress(FileNotFoundError), open(table) as f:
+            for line in f.readlines()[1:]:
+                cols = line.split()
+                local, state, inode = cols[1], cols[3], cols[9]
+                if state != "0A" or inode not in inodes:  # 0A = LISTEN
+                    continue
+                addr_hex, port_hex = local.split(":")
+                raw = bytes.fromhex(addr_hex)
+                # /proc prints the address as 32-bit words in host (little-endian) order
+                raw = b"".join(raw[i : i + 4][::-1] for i in range(0, len(raw), 4))
+                out.append((socket.inet_ntop(family, raw), int(port_hex, 16)))
+    return out
+
+
+def own_addresses() -> list[str]:
+    """This machine's non-loopback IPv4 addresses (to check the server refuses them)."""
+    addrs = set()
+    with contextlib.suppress(OSError):
+        for info in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET):
+            addrs.add(info[4][0])
+    with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.connect(("192.0.2.1", 9))  # TEST-NET: no packet is sent for a UDP connect
+        addrs.add(s.getsockname()[0])
+    return sorted(a for a in addrs if not a.startswith("127."))
+
+
+def connects(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(1.0)
+        return s.connect_ex((host, port)) == 0
+
+
+@pytest.fixture(scope="module")
+def server(rs):
+    with replay.serve(rs, port=0) as srv:
+        yield srv
+
+
+def test_server_listens_on_loopback_only(server):
+    socks = listening_sockets(server.pid)
+    zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
+    assert {p for _, p in socks} == {server.port, zmq_port}
+    assert {a for a, _ in socks} == {"127.0.0.1"}, socks
+    assert server.web_url == f"http://127.0.0.1:{server.port}/static/"
+    assert connects("127.0.0.1", server.port)
+    for addr in own_addresses():
+        assert not connects(addr, server.port), addr
+
+
+def test_explicit_port_in_use_is_an_error(rs):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with pytest.raises(replay.ReplayError, match="before it was ready"):
+            replay.MeshcatServer(port).start()
+
+
+def test_default_port_falls_back_when_7000_is_taken():
+    with socket.socket() as busy:
+        try:
+            busy.bind(("127.0.0.1", replay.DEFAULT_PORT))
+            busy.listen()
+        except OSError:
+            pass  # something else holds 7000: the server must still start elsewhere
+        with replay.MeshcatServer() as srv:
+            assert srv.port != replay.DEFAULT_PORT
+            assert connects("127.0.0.1", srv.port)
+
+
+def test_stop_kills_the_server(rs):
+    srv = replay.serve(rs, port=0)
+    proc, port = srv.proc, srv.port
+    srv.stop()
+    assert proc.poll() is not None
+    assert not connects("127.0.0.1", port)
+    srv.stop()  # idempotent
+
+
+def test_cli_serves_until_ctrl_c(mcap, tmp_path):
+    import re
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    cmd = [sys.executable, "-m", "puma_ismc.replay", str(mcap), "--port", "0"]
+    cmd += ["--html", str(tmp_path / "s.html")]
+    repo = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(
+        cmd, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        url = None
+        deadline = time.monotonic() + 60
+        while url is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            found = re.search(r"(http://127\.0\.0\.1:\d+/static/)", line)
+            url = found.group(1) if found else None
+        assert url, proc.stderr.read() if proc.poll() is not None else "no URL printed"
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200 and b"MeshCat" in r.read()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "server stopped" in out
+    port = int(url.rsplit(":", 1)[1].split("/")[0])
+    assert not connects("127.0.0.1", port)  # the server went down with the CLI
+
+
+# ----------------------------------------------------------------------------- browser
+
+POSE_JS = """(path) => {
+  const node = viewer.scene_tree.find(path);
+  if (!node || !node.object) return null;
+  return [node.object.position.toArray(), node.object.quaternion.toArray()];
+}"""
+LOADED_JS = """(names) => typeof viewer !== 'undefined' && viewer.animator.actions.length > 0
+  && names.every(n => viewer.scene_tree.find(['meshcat', 'puma', 'bodies', n])
+                            .object.children.length > 0)"""
+# positions relative to the /meshcat node (three.js is y-up; meshcat turns its root to z-up)
+WORLD_JS = """(paths) => {
+  viewer.scene.updateMatrixWorld(true);
+  const inv = viewer.scene_tree.find(['meshcat']).object.matrixWorld.clone().invert();
+  return paths.map(p => {
+    const e = inv.clone().multiply(viewer.scene_tree.find(p).object.matrixWorld).elements;
+    return [e[12], e[13], e[14]];
+  });
+}"""
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def check_page(browser, url: str, rec, rs) -> None:
+    page = browser.new_page(viewport={"width": 640, "height": 480})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(url)
+        page.wait_for_function(LOADED_JS, arg=list(LINKS), timeout=20_000)
+        paths = [["meshcat", *replay.body_path(b)] for b in LINKS]
+        first = [page.evaluate(POSE_JS, p) for p in paths]
+        page.wait_for_timeout(600)
+        second = [page.evaluate(POSE_JS, p) for p in paths]
+        assert all(x is not None for x in first + second)
+        for (p1, q1), (p2, q2) in zip(first, second, strict=True):
+            change = np.abs(np.subtract(p1, p2)).max() + np.abs(np.subtract(q1, q2)).max()
+            assert change > 1e-3, (p1, q1, p2, q2)  # the animation runs
+        # pause, seek to frame k and compare every geom's world position with MuJoCo's
+        k = 37
+        page.evaluate(f"() => {{ viewer.animator.pause(); viewer.animator.seek({rs.times[k]}); }}")
+        m = prepare_plant(rec.config)
+        d = mujoco.MjData(m)
+        row = int(round(rs.times[k] / rec.dt))
+        mujoco.mj_setState(m, d, rec.state[row], rec.meta["state_spec"])
+        mujoco.mj_kinematics(m, d)
+        moving = [g for g in rs.geoms if g.body in LINKS]
+        got = page.evaluate(
+            WORLD_JS, [["meshcat", *replay.body_path(g.body), g.name] for g in moving]
+        )
+        want = [d.geom_xpos[m.geom(g.name).id] for g in moving]
+        np.testing.assert_allclose(got, want, atol=1e-4)
+        assert errors == []
+    finally:
+        page.close()
+
+
+@pytest.mark.browser
+def test_served_replay_animates_in_chromium(browser, server, rec, rs):
+    check_page(browser, server.web_url, rec, rs)
+
+
+@pytest.mark.browser
+def test_static_html_animates_in_chromium(browser, rec, rs, tmp_path):
+    page = replay.write_html(rs, tmp_path / "replay.html")
+    t0 = time.monotonic()
+    check_page(browser, page.resolve().as_uri(), rec, rs)
+    assert time.monotonic() - t0 < 30
