@@ -1,0 +1,80 @@
+"""The experiment commands end to end (shortened to 6 s so that the 5 s load step is in)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments import joint_space, task_space
+from puma_ismc.logs import read_episode
+
+SHORT = ["--set", "duration=6.0", "--no-serve"]
+
+
+@pytest.fixture(scope="module")
+def task_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("task")
+    return task_space.main([*SHORT, "--out", str(out)]), out
+
+
+def test_task_space_writes_every_output(task_run, capsys):
+    result, out = task_run
+    names = [r.name for r in result.recordings]
+    assert names == ["circle-pd_gravity", "circle-ismc_sat", "circle-ismc_sign", "circle-ismc_tanh"]
+    for n in names:
+        assert (out / f"{n}.npz").exists() and (out / f"{n}.mcap").exists()
+    assert (out / "replay.html").stat().st_size > 500_000  # inlined viewer + animation
+    for f in ("report.md", "metrics.json", "run.json", "config.toml", "circle-path.png"):
+        assert (out / f).exists(), f
+    npz = np.load(out / "circle-ismc_sat.npz")
+    for k in ("t", "q", "qd", "q_meas", "qd_meas", "q_ref", "e", "s", "tau_cmd", "tau", "tau0",
+              "load", "x", "x_ref"):  # fmt: skip
+        assert k in npz.files and len(npz[k]) == 6000
+
+
+def test_task_space_report_has_claims_and_versions(task_run):
+    _, out = task_run
+    report = (out / "report.md").read_text()
+    assert "| claim | episode | controller | measured | threshold | verdict |" in report
+    assert "zero steady-state error under load" in report and "mujoco 4." in report
+    metrics = json.loads((out / "metrics.json").read_text())
+    m = metrics["circle-ismc_sat"]
+    assert m["controller"] == "ismc" and m["variant"] == "sat"
+    assert m["config"]["controller"]["K0"] == 600.0  # the paper's task-space gains
+    run = json.loads((out / "run.json").read_text())
+    assert run["seed"] == 2026 and "git" in run["versions"]
+
+
+def test_mcap_of_a_run_reads_back_to_its_npz(task_run):
+    _, out = task_run
+    ep = read_episode(out / "circle-pd_gravity.mcap")
+    npz = np.load(out / "circle-pd_gravity.npz")
+    for k in ("q", "tau", "x_ref", "tau0"):
+        np.testing.assert_array_equal(ep.arrays[k], npz[k])
+    assert ep.seed == 2026
+
+
+def test_joint_space_claims_verdicts_follow_physics(tmp_path):
+    # noise off: PD+G's offset under load is −τ_l/Kp, the exact-sign ISMC removes it
+    # (the full 10 s: the post-load window is the last second, 4 s after the step)
+    result = joint_space.main(
+        ["--no-serve", "--no-mcap", "--set", "noise.enabled=false",
+         "--set", "references=['constant']", "--set", "controllers=['pd_gravity', 'ismc/sign']",
+         "--out", str(tmp_path)]
+    )  # fmt: skip
+    verdict = {(c.claim, c.episode): c.verdict for c in result.claims}
+    assert verdict[("PD plus gravity keeps an offset under load", "constant-pd_gravity")] == "holds"
+    assert verdict[("zero steady-state error under load", "constant-ismc_sign")] == "holds"
+    assert verdict[("τ0 converges to G + τ_l", "constant-ismc_sign")] == "holds"
+
+
+def test_benchmark_runs_and_reports_ratios(tmp_path):
+    from experiments.benchmark import main
+
+    assert (
+        main(["--repeats", "1", "--episodes", "2", "--duration", "0.3", "--out", str(tmp_path)])
+        == 0
+    )
+    report = json.loads((tmp_path / "benchmark.json").read_text())
+    assert set(report["ratios"]) == {"b/a", "c/b", "d/b", "serial/batch"}
+    assert all(v > 0 for v in report["ratios"].values())
