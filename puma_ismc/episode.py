@@ -62,8 +62,20 @@ def spec_columns(m: mujoco.MjModel, spec: int, within: int) -> np.ndarray:
     return np.concatenate(cols)
 
 
+class ArraysByName:
+    """Attribute access to ``self.arrays``: ``rec.q`` is ``rec.arrays["q"]``."""
+
+    arrays: dict[str, np.ndarray]
+
+    def __getattr__(self, key: str) -> np.ndarray:
+        try:
+            return self.__dict__["arrays"][key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+
 @dataclass
-class Recording:
+class Recording(ArraysByName):
     """The recorded arrays of one episode plus what produced them."""
 
     name: str
@@ -72,12 +84,6 @@ class Recording:
     status: str = "ok"  #: "ok" or "diverged"
     message: str = ""
     meta: dict = field(default_factory=dict)
-
-    def __getattr__(self, key: str) -> np.ndarray:
-        try:
-            return self.__dict__["arrays"][key]
-        except KeyError:
-            raise AttributeError(key) from None
 
     @property
     def dt(self) -> float:

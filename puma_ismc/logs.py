@@ -76,7 +76,7 @@ from foxglove.messages import (
 
 from puma_ismc import scene
 from puma_ismc.config import to_dict
-from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
+from puma_ismc.episode import STATE_SPEC, ArraysByName, Recording, prepare_plant
 
 #: Bumped when the channel layout changes incompatibly.
 FORMAT_VERSION = "1"
@@ -671,7 +671,7 @@ class TfTrack:
 
 
 @dataclass
-class LoggedEpisode:
+class LoggedEpisode(ArraysByName):
     """An episode read back from an MCAP file.
 
     ``arrays`` has t, q, qd, tau, e, s, tau_cmd, tau0, load, saturated, q_ref, qd_ref, x, x_ref,
@@ -687,12 +687,6 @@ class LoggedEpisode:
     tf: TfTrack
     events: list[Event] = field(default_factory=list)
     complete: bool = True
-
-    def __getattr__(self, key: str) -> np.ndarray:
-        try:
-            return self.__dict__["arrays"][key]
-        except KeyError:
-            raise AttributeError(key) from None
 
     @property
     def info(self) -> dict[str, str]:
