@@ -88,6 +88,7 @@ def compute(rec: Recording) -> dict:
         "space": cfg.space,
         "unit": "m" if cfg.space == "task" else "rad",
         "step": scale.tolist(),
+        "starts_on_reference": bool(np.abs(e0).max() <= 1e-6),
         "overshoot_pct": overshoot.tolist(),
         "settling_2pct_s": _settling(t[pre], err[pre], 0.02 * scale).tolist(),
         "settling_5pct_s": _settling(t[pre], err[pre], 0.05 * scale).tolist(),

@@ -89,7 +89,12 @@ def claims_for(rec: Recording, m: dict) -> list[Claim]:
             "settles in < 0.5 s",
             rec.name,
             label,
-            f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}",
+            f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}"
+            + (
+                " (starts on the path: bands relative to its size)"
+                if m.get("starts_on_reference")
+                else ""
+            ),
             f"5 % band < {SETTLING_S} s",
             _verdict(st5 < SETTLING_S),
         )

@@ -78,3 +78,29 @@ def test_benchmark_runs_and_reports_ratios(tmp_path):
     report = json.loads((tmp_path / "benchmark.json").read_text())
     assert set(report["ratios"]) == {"b/a", "c/b", "d/b", "serial/batch"}
     assert all(v > 0 for v in report["ratios"].values())
+
+
+@pytest.mark.parametrize(
+    "exc, code, status", [(RuntimeError, 1, "error"), (KeyboardInterrupt, 130, "interrupted")]
+)
+def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(
+    tmp_path, monkeypatch, exc, code, status
+):
+    import experiments.common as common
+
+    real = common.run_episode
+
+    def failing(cfg, model=None):
+        def boom(k):
+            if k == 2500:
+                raise exc("forced mid-episode")
+
+        return real(cfg, model, on_step=boom)
+
+    monkeypatch.setattr(common, "run_episode", failing)
+    with pytest.raises(SystemExit) as e:
+        task_space.main([*SHORT, "--out", str(tmp_path)])
+    assert e.value.code == code
+    ep = read_episode(tmp_path / "circle-pd_gravity.mcap")  # the first episode, cut at 2.5 s
+    assert ep.complete and ep.status == status and len(ep.arrays["t"]) == 2500
+    assert "forced mid-episode" in ep.message
