@@ -164,10 +164,14 @@ def claims_table(claims: list[Claim]) -> str:
     ]
     for c in claims:
         mark = {"holds": "✅ holds", "fails": "❌ fails", "n/a": "n/a"}[c.verdict]
-        lines.append(
-            f"| {c.claim} | {c.episode} | {c.controller} | {c.measured} | {c.threshold} | {mark} |"
-        )
+        cells = (c.claim, c.episode, c.controller, c.measured, c.threshold, mark)
+        lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    """A Markdown table cell: pipes inside it (|e|) would split the row."""
+    return str(text).replace("|", "\\|")
 
 
 def summary_rows(recs: list[Recording], metrics: dict[str, dict]) -> list[list[str]]:
@@ -213,5 +217,5 @@ def text_table(header: list[str], rows: list[list[str]]) -> str:
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(
         ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        + ["| " + " | ".join(r) + " |" for r in rows]
+        + ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
     )
