@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from puma_ismc import figures, live, replay, report
-from puma_ismc.config import ConfigError, ExperimentConfig, load_experiment, to_dict
+from puma_ismc import paper_model as pm
+from puma_ismc.config import ConfigError, ExperimentConfig, load_experiment, to_dict, to_toml
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode import EpisodeAborted, Recording, run_episode, validate
 from puma_ismc.logs import write_mcap
@@ -96,6 +97,8 @@ def run_experiment(
     """Parse the CLI, validate everything, run every episode, write the run folder."""
     ap = parser(name, title)
     args = ap.parse_args(argv)
+    if args.port is not None and not 0 <= args.port <= 65535:
+        ap.error(f"--port must be in [0, 65535], got {args.port}")
     try:
         cfg = load_experiment(args.config, args.overrides)
         episodes = cfg.episodes()
@@ -104,12 +107,19 @@ def run_experiment(
     except ConfigError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     out = args.out if args.out is not None else default_out(name)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        ap.error(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        ap.error(f"--out {out}: cannot create the folder ({exc.strerror})")
 
-    (out / "config.toml").write_text(Path(args.config).read_text())
+    config_text = to_toml(cfg)  # the config that runs: the file with every --set applied
+    (out / "config.toml").write_text(config_text)
     run_info = {
         "experiment": name,
         "command": " ".join([f"python -m experiments.{name}", *(argv or sys.argv[1:])]),
+        "config_file": str(args.config),
         "overrides": args.overrides,
         "seed": cfg.seed,
         "config": to_dict(cfg),
@@ -119,7 +129,6 @@ def run_experiment(
     (out / "run.json").write_text(json.dumps(_json_safe(run_info), indent=2))
 
     plant = build_plant(ModelVariation(cfg.variation.payload_mass, cfg.variation.mass_scale))
-    config_text = Path(args.config).read_text()
     recs: list[Recording] = []
     metrics: dict[str, dict] = {}
     t_all = time.perf_counter()
@@ -256,34 +265,77 @@ def standard_figures(
     return out_figs
 
 
-def sat_note(result: RunResult) -> list[str]:
-    """Why sat(s/φ) weakens the ISMC near s = 0, with the numbers of this run."""
-    out = []
-    for r in result.recordings:
-        c = r.config.controller
-        if c.kind != "ismc" or c.switching != "sat":
-            continue
-        sel = r.t >= r.t[-1] - 1.0
-        s_med = float(np.median(np.abs(r.s[sel])))
-        rate_sat = c.K2 * s_med**c.alpha * min(s_med / c.phi, 1.0)
-        rate_sgn = c.K2 * s_med**c.alpha
-        out.append(
-            f"- `{r.name}`: in the last second the median |s| is {s_med:.2g}; there "
-            f"K2·|s|^α·sat(s/φ) = {rate_sat:.3g} per s, against K2·|s|^α = {rate_sgn:.3g} per s "
-            f"with the exact sign: with φ = {c.phi:g} the saturation divides the integral's "
-            f"rate by φ/|s| ≈ {c.phi / max(s_med, 1e-12):.0f}, so τ0 cannot follow the load "
-            "within the episode and the error stays."
-        )
+def failure_notes(result: RunResult) -> list[str]:
+    """One cause per class of failed claim, with the numbers of this run."""
     failed = [c for c in result.claims if c.verdict == "fails"]
-    if failed:
-        out.insert(
-            0,
-            f"{len(failed)} claim checks fail. The paper replaces sgn(s) by sat(s/5) "
-            "(section 3.1); this harness reads that literally: only the sgn factor of "
-            "|s|^α sgn(s) is replaced, |s|^α stays. Near the sliding surface |s| ≪ φ, so the "
-            "switching and integral terms nearly vanish and the ISMC behaves like the "
-            "proportional term −K0 s alone, which leaves a steady error under gravity and load. "
-            "The exact-sign variant (`ismc/sign`) shows what the structure can do, at the price "
-            "of torque chattering (see the summary's chatter column).",
+    if not failed:
+        return ["Every claim checked holds."]
+    by = {r.name: r for r in result.recordings}
+    out = [f"{len(failed)} of {len(result.claims)} claim checks fail:", ""]
+    kinds = {c.claim for c in failed}
+
+    smooth = [c for c in failed if "sat" in c.controller or "tanh" in c.controller]
+    if smooth:
+        out.append(
+            "- **ISMC with sat(s/φ) or tanh(s/φ)** (steady error, τ0, overshoot): the paper "
+            "replaces sgn(s) by sat(s/5); read literally, only the sgn factor of |s|^α sgn(s) is "
+            "replaced. Near the sliding surface |s| ≪ φ, so the switching and integral terms "
+            "shrink by φ/|s| and the ISMC acts like −K0 s alone, which leaves a steady error "
+            "under gravity and load; τ0 winds up during the saturated start and overshoots."
         )
+        for r in result.recordings:
+            c = r.config.controller
+            if c.kind == "ismc" and c.switching == "sat":
+                sel = r.t >= r.t[-1] - 1.0
+                s_med = float(np.median(np.abs(r.s[sel])))
+                rate_sat = c.K2 * s_med**c.alpha * min(s_med / c.phi, 1.0)
+                out.append(
+                    f"  `{r.name}`: median |s| = {s_med:.2g} in the last second, so τ̇0 ≈ "
+                    f"{rate_sat:.3g} per s against {c.K2 * s_med**c.alpha:.3g} per s with the "
+                    f"exact sign (φ/|s| ≈ {c.phi / max(s_med, 1e-12):.0f})."
+                )
+    if "settles in < 0.5 s" in kinds:
+        slow = [c for c in failed if c.claim == "settles in < 0.5 s"]
+        ctrl = result.config.controller
+        lam = ctrl.K  # ISMC: s = ė + K e; PD+G: Kp/Kd, the same 5 1/s with the paper's gains
+        out.append(
+            f"- **settling < 0.5 s** ({len(slow)} episodes): on the sliding surface "
+            f"s = ė + K e = 0 the error decays as exp(−K t), so with K = {lam:g} 1/s it reaches "
+            f"5 % after ln 20 / K = {math.log(20) / lam:.2f} s and 2 % after ln 50 / K = "
+            f"{math.log(50) / lam:.2f} s, whatever K0, K1 and K2; PD plus gravity with "
+            f"Kp/Kd = {ctrl.Kp / ctrl.Kd:g} 1/s has the same slow pole. Settling in under "
+            f"0.5 s needs K > ln 20 / 0.5 = {math.log(20) / 0.5:.1f} 1/s."
+        )
+    lag = [
+        c for c in failed
+        if c.claim == "zero steady-state error without load" and "PD" in c.controller
+        and by[c.episode].config.reference.kind != "constant"
+    ]  # fmt: skip
+    for c in lag:
+        r = by[c.episode]
+        sel = (r.t > r.config.load.time - 1.0) & (r.t < r.config.load.time)
+        q = r.q_ref[sel]
+        need = np.einsum("nij,nj->ni", pm.mass_matrix(q), np.gradient(r.qd_ref[sel], r.dt, axis=0))
+        what, unit = "M(q) q̈_d / Kp", "mrad"
+        if r.config.space == "task":  # the force that torque needs at the wrist, J⁻ᵀ M q̈_d
+            need = np.linalg.solve(np.swapaxes(pm.jacobian(q), -1, -2), need[..., None])[..., 0]
+            what, unit = "J⁻ᵀ M(q) q̈_d / Kp", "mm"
+        est = float(np.sqrt((need**2).mean(axis=0)).max() / r.config.controller.Kp)
+        out.append(
+            f"- **PD plus gravity on a moving reference** (`{c.episode}`): with no feed-forward "
+            f"it lags by about {what}, RMS ≈ {est * 1e3:.2g} {unit} here "
+            f"({c.measured}); the paper's 'zero steady-state error' cannot hold without it."
+        )
+    moving_ismc = [
+        c for c in failed
+        if c.claim.startswith("zero steady-state error") and "sgn" in c.controller
+    ]  # fmt: skip
+    for c in moving_ismc:
+        out.append(
+            f"- **exact-sign ISMC on a moving reference** (`{c.episode}`, {c.measured}): the "
+            "integral term must also follow the changing inertial and gravity torques, and its "
+            "rate K2|s|^α bounds how closely it can."
+        )
+    if "episode completes" in kinds:
+        out.append("- **divergence**: see the episode's message in `metrics.json`.")
     return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import run_experiment, sat_note, standard_figures
+from experiments.common import failure_notes, run_experiment, standard_figures
 
 TITLE = "Joint-space control of the PUMA 560: PD plus gravity vs model-free ISMC"
 
@@ -21,7 +21,7 @@ def figure_sets(ref, group, out):
 
 
 def main(argv: list[str] | None = None):
-    return run_experiment("joint_space", TITLE, argv, figure_sets, sat_note)
+    return run_experiment("joint_space", TITLE, argv, figure_sets, failure_notes)
 
 
 if __name__ == "__main__":

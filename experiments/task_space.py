@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import run_experiment, sat_note, standard_figures
+from experiments.common import failure_notes, run_experiment, standard_figures
 
 TITLE = "Task-space control of the PUMA 560: PD plus gravity vs model-free ISMC"
 
@@ -21,7 +21,7 @@ def figure_sets(ref, group, out):
 
 
 def main(argv: list[str] | None = None):
-    return run_experiment("task_space", TITLE, argv, figure_sets, sat_note)
+    return run_experiment("task_space", TITLE, argv, figure_sets, failure_notes)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from puma_ismc.config import EpisodeConfig
 from puma_ismc.controllers import Controller
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode import (
+    BAD_STATE_WARNINGS,
     GAIN_FIELDS,
     STATE_SPEC,
     Recording,
@@ -115,7 +116,7 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
     cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
     STATE = np.empty((B, n, len(cols)))
     state = batch.state
-    bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    bad = list(BAD_STATE_WARNINGS)
     max_qd = cfgs[0].max_qd
     alive = np.ones(B, bool)
     k_end = np.full(B, n)
@@ -137,7 +138,7 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
         batch.step(ids, nstep=substeps)
         TAU[:, k] = force
         if k % 10 == 9:
-            warn = batch.warning[:, bad, 1]
+            warn = batch.warning[:, bad, 1].sum(axis=1)
             qd_max = np.abs(qvel).max(axis=1)
             newly = alive & ~((qd_max < max_qd) & (warn == 0))
             if newly.any():

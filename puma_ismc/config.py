@@ -124,7 +124,7 @@ class EpisodeConfig:
 
     name: str = "episode"
     space: Literal["joint", "task"] = "joint"
-    duration: float = _pos(default=10.0)  #: s
+    duration: float = field(default=10.0, metadata={"gt": 0.0, "max": 600.0})  #: s (≤ 10 min)
     seed: int = field(default=0, metadata={"min": 0})
     max_qd: float = _pos(default=100.0)  #: rad/s; faster means the episode diverged
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -187,7 +187,9 @@ def _allowed(tp: Any, meta: dict) -> str:
         return "an integer" + (f" ≥ {lo}" if lo is not None else "")
     if tp is float:
         parts = ["a finite number"]
-        if "gt" in meta:
+        if "gt" in meta and "max" in meta:
+            parts.append(f"in ({meta['gt']}, {meta['max']}]")
+        elif "gt" in meta:
             parts.append(f"> {meta['gt']}")
         if "min" in meta and "max" in meta:
             parts.append(f"in [{meta['min']}, {meta['max']}]")
@@ -247,6 +249,8 @@ def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
                     raise bad(f"{item!r} is unknown")
             if not value:
                 raise bad("empty")
+            if len(set(value)) != len(value):
+                raise bad("an entry appears twice")
             return tuple(value)
         if "len" in meta and len(value) != meta["len"]:
             raise bad(f"got {len(value)} values")
@@ -336,9 +340,58 @@ def load_toml(path: str | Path) -> dict:
         raise ConfigError(f"cannot parse config file {path}: {exc}") from exc
 
 
+#: Keys an experiment sets per episode from its ``controllers`` and ``references`` lists.
+EXPERIMENT_SET_KEYS = {"controller": ("kind", "switching"), "reference": ("kind",)}
+
+
 def load_experiment(
     path: str | Path | None = None, overrides: list[str] | None = None, cls: type = ExperimentConfig
 ) -> Any:
     """Read a TOML file (or the defaults), apply ``--set`` overrides, validate."""
-    data = load_toml(path) if path is not None else {}
-    return from_dict(cls, apply_overrides(data, overrides or []))
+    data = apply_overrides(load_toml(path) if path is not None else {}, overrides or [])
+    if issubclass(cls, ExperimentConfig):
+        for section, keys in EXPERIMENT_SET_KEYS.items():
+            for key in keys:
+                if key in data.get(section, {}):
+                    lst, eg = (
+                        ("controllers", "ismc/sign")
+                        if section == "controller"
+                        else ("references", "sinusoid")
+                    )
+                    raise ConfigError(
+                        f"{section}.{key} is set per episode by the experiment's `{lst}` list; "
+                        f"change that instead, e.g. --set \"{lst}=['{eg}']\""
+                    )
+    return from_dict(cls, data)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def to_toml(cfg: Any) -> str:
+    """The config as TOML that :func:`load_experiment` reads back to an equal config (for an
+    experiment without the keys its lists set per episode)."""
+
+    def table(d: dict, prefix: str) -> list[str]:
+        lines = [f"{k} = {_toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+        for k, v in d.items():
+            if isinstance(v, dict):
+                name = f"{prefix}{k}"
+                lines += ["", f"[{name}]", *table(v, name + ".")]
+        return lines
+
+    data = to_dict(cfg)
+    if isinstance(cfg, ExperimentConfig):
+        for section, keys in EXPERIMENT_SET_KEYS.items():
+            for key in keys:
+                data[section].pop(key)
+    return "\n".join(table(data, "")) + "\n"

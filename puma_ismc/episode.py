@@ -164,6 +164,19 @@ def validate(cfg: EpisodeConfig) -> None:
         )
     if cfg.duration < p.control_period:
         raise ConfigError(f"duration = {cfg.duration}: must be at least one control period")
+    if cfg.space == "task" and cfg.initial.mode != "given":
+        r = cfg.reference
+        # one period of the circle is the whole path (≤ 0.01 rad of phase between samples)
+        t = np.linspace(0.0, min(cfg.duration, 2 * np.pi / max(r.omega, 1e-9)), 629)
+        path = make_reference(cfg).sample(t).pos
+        try:
+            q0 = refs.inverse_kinematics(path[0], np.array(cfg.initial.ik_guess))
+            refs.joint_path(path, q0)
+        except refs.IKError as exc:
+            raise ConfigError(
+                f"reference.center = {list(r.center)}, reference.radius = {r.radius}: the arm "
+                f"cannot reach the whole path ({exc})"
+            ) from exc
 
 
 def initial_state(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
@@ -178,11 +191,17 @@ def initial_state(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
 
 
 def prepare_plant(cfg: EpisodeConfig, model: mujoco.MjModel | None = None) -> mujoco.MjModel:
-    """The plant for ``cfg`` (variations applied) with the configured timestep and integrator."""
+    """The plant for ``cfg`` (variations applied) with the configured timestep and integrator.
+
+    A given ``model`` is set up in place (timestep, integrator, auto-reset off) and returned,
+    so that one compiled plant serves many episodes. MuJoCo's auto-reset is disabled: a
+    blown-up state must end the episode as "diverged", not be silently reset to q = 0.
+    """
     v = cfg.variation
     m = model if model is not None else build_plant(ModelVariation(v.payload_mass, v.mass_scale))
     m.opt.timestep = cfg.physics.timestep
     m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{cfg.physics.integrator.upper()}")
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     return m
 
 
@@ -241,10 +260,17 @@ def state_slices(m: mujoco.MjModel, spec: int = STATE_SPEC) -> dict[str, slice]:
     return out
 
 
+#: MuJoCo warnings that mean the state blew up (bad qpos, qvel or qacc). The plant has
+#: auto-reset disabled (``prepare_plant``), so such a state is kept and caught here.
+BAD_STATE_WARNINGS = tuple(
+    int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{w}")) for w in ("QPOS", "QVEL", "QACC")
+)
+
+
 def divergence_message(t: float, qd_max: float, bound: float, warnings: int) -> str:
     return (
         f"diverged at t = {t:.3f} s: max |q̇| = {qd_max:.3g} rad/s (bound {bound:g}), "
-        f"MuJoCo bad-qacc warnings {warnings}"
+        f"MuJoCo bad-state warnings {warnings}"
     )
 
 
@@ -336,7 +362,7 @@ def run_episode(
         plan.substeps,
         cfg.max_qd,
     )
-    warning = d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+    warnings = [d.warning[i] for i in BAD_STATE_WARNINGS]
     status, message, k_end = "ok", "", n
 
     k = 0
@@ -355,11 +381,13 @@ def run_episode(
             TAU[k] = force
             if on_step is not None:
                 on_step(k)
-            if k % 10 == 9 and not (np.abs(qvel).max() < max_qd and warning.number == 0):
-                status = "diverged"
-                message = divergence_message(t[k], np.abs(qvel).max(), max_qd, warning.number)
-                k_end = k + 1
-                break
+            if k % 10 == 9:
+                bad = sum(w.number for w in warnings)
+                if not (np.abs(qvel).max() < max_qd and bad == 0):  # NaN fails the test too
+                    status = "diverged"
+                    message = divergence_message(t[k], np.abs(qvel).max(), max_qd, bad)
+                    k_end = k + 1
+                    break
     except BaseException as exc:  # keep what ran, so that logs can be finalized
         kind = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
         sl = slice(0, k)  # step k did not complete

@@ -5,12 +5,14 @@ controller saw. Definitions (also in the README):
 
 * step: e(0) if |e(0)| > 1e-6, else the reference's own scale (sinusoid amplitude, circle
   radius) — the task-space episodes start on the path, so their "step" is the path's size;
-* overshoot: largest excursion past zero against the sign of e(0), % of |step|, before the load;
+* overshoot: largest excursion past zero against the sign of e(0), % of |step|, over the initial
+  transient (the first 1.5 s, before the load);
 * settling time (2 %, 5 %): first time after which |e| stays within the band·|step| until the load
   (inf, written as null in JSON, if it never does);
 * windows: ``pre`` = the last second before the load, ``post`` = the last second of the episode;
-  ``mean`` is the signed mean (a steady offset), ``max`` the largest |e|; ``load_peak`` is the
-  largest |e| after the load;
+  ``mean`` is the signed mean (a steady offset), ``max`` the largest |e|, ``rms`` the RMS;
+  ``load_peak`` is the largest |e| after the load (all NaN where a window is empty, e.g. a load
+  at t = 0 leaves no time before it);
 * IAE, ISE, ITAE: ∫|e| dt, ∫e² dt, ∫t|e| dt over the episode;
 * torque: peak |τ| (N·m), time in saturation (s), chattering = RMS of τ(k+1) − τ(k) (N·m);
 * ISMC integral: the steady compensated torque is −τ0 (the law subtracts τ0, eq. 10), compared
@@ -43,7 +45,10 @@ def _scale(rec: Recording, e0: np.ndarray) -> np.ndarray:
 
 
 def _settling(t: np.ndarray, err: np.ndarray, band: np.ndarray) -> np.ndarray:
-    """First time after which |e| stays within ``band``; inf if it never does in ``t``."""
+    """First time after which |e| stays within ``band``; inf if it never does in ``t``, NaN if
+    ``t`` is empty (no time before the load)."""
+    if len(t) == 0:
+        return np.full(err.shape[1], math.nan)
     out = np.full(err.shape[1], math.inf)
     for i in range(err.shape[1]):
         outside = np.nonzero(np.abs(err[:, i]) > band[i])[0]
@@ -58,9 +63,23 @@ def _window(t: np.ndarray, err: np.ndarray, lo: float, hi: float) -> dict[str, l
     sel = (t >= lo) & (t < hi)
     if not sel.any():
         nan = [math.nan] * err.shape[1]
-        return {"mean": nan, "max": nan}
+        return {"mean": nan, "max": nan, "rms": nan}
     w = err[sel]
-    return {"mean": w.mean(axis=0).tolist(), "max": np.abs(w).max(axis=0).tolist()}
+    return {
+        "mean": w.mean(axis=0).tolist(),
+        "max": np.abs(w).max(axis=0).tolist(),
+        "rms": np.sqrt((w**2).mean(axis=0)).tolist(),
+    }
+
+
+#: Overshoot is measured over the initial transient only: the first TRANSIENT_S seconds (and
+#: before the load), so that tracking lag on a moving reference does not count as overshoot.
+TRANSIENT_S = 1.5
+
+
+def load_applied(rec: Recording) -> bool:
+    """Whether the step load acts during the recorded episode."""
+    return bool(rec.config.load.enabled and len(rec.t) and rec.config.load.time <= rec.t[-1])
 
 
 def static_torque(rec: Recording, window: float = 0.5) -> np.ndarray:
@@ -74,13 +93,15 @@ def compute(rec: Recording) -> dict:
     t, dt = rec.t, rec.dt
     err = true_error(rec)
     cfg = rec.config
-    t_load = cfg.load.time if cfg.load.enabled else t[-1] + dt
+    applied = load_applied(rec)
+    t_load = cfg.load.time if applied else t[-1] + dt
     pre = t < t_load
+    transient = pre & (t < TRANSIENT_S)
     e0 = err[0]
     scale = _scale(rec, e0)
     with np.errstate(invalid="ignore", divide="ignore"):
         direction = np.where(np.abs(e0) > 1e-6, -np.sign(e0), 0.0)
-        past = (err[pre] * direction).max(axis=0) if pre.any() else np.zeros(3)
+        past = (err[transient] * direction).max(axis=0) if transient.any() else np.full(3, np.nan)
         overshoot = np.where(direction != 0, np.maximum(past, 0) / np.abs(e0) * 100, math.nan)
     out: dict = {
         "status": rec.status,
@@ -89,6 +110,7 @@ def compute(rec: Recording) -> dict:
         "unit": "m" if cfg.space == "task" else "rad",
         "step": scale.tolist(),
         "starts_on_reference": bool(np.abs(e0).max() <= 1e-6),
+        "load_applied": applied,
         "overshoot_pct": overshoot.tolist(),
         "settling_2pct_s": _settling(t[pre], err[pre], 0.02 * scale).tolist(),
         "settling_5pct_s": _settling(t[pre], err[pre], 0.05 * scale).tolist(),
@@ -119,7 +141,7 @@ def compute(rec: Recording) -> dict:
             "abs_error": np.abs(comp - need).tolist(),
             "unit": "N" if cfg.space == "task" else "N·m",
         }
-    if cfg.controller.kind == "pd_gravity" and cfg.load.enabled:
+    if cfg.controller.kind == "pd_gravity" and applied:
         out["pd_offset_predicted"] = predicted_pd_offset(rec).tolist()
     return out
 

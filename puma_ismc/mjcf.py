@@ -43,8 +43,7 @@ import mujoco
 import numpy as np
 
 from puma_ismc import paper_model as pm
-
-ASSET_PATH = Path(__file__).resolve().parent.parent / "assets" / "puma560.xml"
+from puma_ismc.model import ASSET_PATH, lock_wrist
 
 GRAVITY = 9.81  #: m/s²
 BASE_HEIGHT = 0.6718  #: m, shoulder height above the floor (Corke's pedestal), visual only
@@ -247,8 +246,6 @@ def render_xml(links: list[Link], *, timestep: float = 0.001, integrator: str = 
 
 
 def _locked(xml: str) -> mujoco.MjModel:
-    from puma_ismc.model import lock_wrist
-
     spec = mujoco.MjSpec.from_string(xml)
     lock_wrist(spec)
     return spec.compile()

@@ -194,7 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.n < 1:
         ap.error(f"-n must be a positive integer, got {args.n}")
-    f = fidelity(load("locked", args.model), n=args.n, seed=args.seed)
+    try:
+        m = load("locked", args.model)
+    except ModelError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    f = fidelity(m, n=args.n, seed=args.seed)
     print(format_fidelity(f))
     bad = f.failures()
     if bad:

@@ -5,9 +5,10 @@ Thresholds (each with its argument):
 * **no overshoot**: overshoot ≤ 1 % of the step. Measurement noise alone moves q by
   σ(q) = 0.172° = 3 mrad, 0.4 % of the smallest joint step (π/4), so 1 % is above the noise.
 * **settling < 0.5 s**: the 5 % settling time (2 % is reported too; the paper gives no band).
-* **zero steady-state error** (before the load for both, after it for the ISMC): |mean error| over
-  the window's last second ≤ 5 % of PD plus gravity's predicted offset τ_l/Kp (joint: 1 mrad),
-  i.e. an error that is small against the effect the paper contrasts it with.
+* **zero steady-state error** (before the load for both, after it for the ISMC): over the last
+  second before the load and the last second of the episode, |mean e| (constant reference) or
+  the RMS of e (moving reference) ≤ ``ZERO_ERROR``: 1 mrad in joint space, 0.5 mm in task
+  space, 5 % of PD plus gravity's offset under the paper's load and gains.
 * **PD plus gravity keeps an offset**: the measured offset after the load is within 10 % of the
   analytic −τ_l/Kp (eq. 9 with the load; task space −J⁻ᵀτ_l/Kp).
 * **τ0 converges to G + τ_l** (constant reference, fig. 6): |−τ0 − (G + τ_l)| ≤ 5 % of
@@ -24,11 +25,15 @@ import numpy as np
 
 from puma_ismc.episode import Recording
 from puma_ismc.figures import LABELS, controller_id
-from puma_ismc.metrics import predicted_pd_offset
 
 OVERSHOOT_PCT = 1.0
 SETTLING_S = 0.5
-ZERO_FRACTION = 0.05
+#: "Zero" steady-state error, per space: 5 % of PD plus gravity's offset under the paper's
+#: load and gains, so small against the effect the paper contrasts it with. Joint space:
+#: 0.05 · 10 N·m / 500 N·m/rad = 1 mrad. Task space: 0.05 · ‖J⁻ᵀτ_l‖∞/Kp ≈ 0.05 · 10 mm on the
+#: paper's circle (10 N·m, Kp = 5000 N/m) = 0.5 mm. Fixed, so that a verdict does not move
+#: when another controller's gains change.
+ZERO_ERROR = {"joint": 1e-3, "task": 5e-4}
 PD_OFFSET_REL = 0.10
 TAU0_REL = 0.05
 
@@ -60,99 +65,88 @@ def _verdict(ok: bool | None) -> str:
     return "n/a" if ok is None else ("holds" if ok else "fails")
 
 
+def _steady(window: dict, moving: bool) -> tuple[float, str]:
+    """The steady error of a window: |mean| on a constant reference, RMS on a moving one (a
+    1 s mean of an oscillating error depends on the phase)."""
+    key, label = ("rms", "RMS e") if moving else ("mean", "|mean e|")
+    return _max(np.abs(window[key]).tolist()), label
+
+
 def claims_for(rec: Recording, m: dict) -> list[Claim]:
-    """The paper's claims that apply to one episode, with measured values and verdicts."""
+    """The paper's claims that apply to one episode, with measured values and verdicts.
+
+    A claim whose measurement is undefined (no time before the load, an episode that starts on
+    its path) is "n/a", never "fails".
+    """
     cid = controller_id(rec)
     cfg = rec.config
     label = LABELS.get(cid, cid)
     unit = m["unit"]
     out: list[Claim] = []
+
+    def claim(name: str, measured: str, threshold: str, ok: bool | None) -> None:
+        out.append(Claim(name, rec.name, label, measured, threshold, _verdict(ok)))
+
     if m["status"] != "ok":
-        return [Claim("episode completes", rec.name, label, m["message"], "no divergence", "fails")]
+        claim("episode completes", m["message"], "no divergence", False)
+        return out
     if cid == "computed_torque":
         return out  # a model-based reference point, not a subject of the paper's claims
 
+    on_path = m.get("starts_on_reference", False)
     ov = _max(m["overshoot_pct"])
-    out.append(
-        Claim(
-            "no overshoot",
-            rec.name,
-            label,
-            "starts on the path" if math.isnan(ov) else f"{ov:.2f} % of the step",
-            f"≤ {OVERSHOOT_PCT} %",
-            _verdict(None if math.isnan(ov) else ov <= OVERSHOOT_PCT),
-        )
+    claim(
+        "no overshoot",
+        "starts on the path" if on_path or math.isnan(ov) else f"{ov:.2f} % of the step",
+        f"≤ {OVERSHOOT_PCT} %",
+        None if on_path or math.isnan(ov) else ov <= OVERSHOOT_PCT,
     )
     st5, st2 = _max(m["settling_5pct_s"]), _max(m["settling_2pct_s"])
-    out.append(
-        Claim(
-            "settles in < 0.5 s",
-            rec.name,
-            label,
-            f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}"
-            + (
-                " (starts on the path: bands relative to its size)"
-                if m.get("starts_on_reference")
-                else ""
-            ),
-            f"5 % band < {SETTLING_S} s",
-            _verdict(st5 < SETTLING_S),
-        )
+    claim(
+        "settles in < 0.5 s",
+        "starts on the path" if on_path else f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}",
+        f"5 % band < {SETTLING_S} s",
+        None if on_path or math.isnan(st5) else st5 < SETTLING_S,
     )
-    zero = ZERO_FRACTION * float(np.abs(predicted_pd_offset(rec)).max()) if cfg.load.enabled else 0
-    if cfg.load.enabled and zero > 0:
-        pre = _max(np.abs(m["pre_load"]["mean"]).tolist())
-        out.append(
-            Claim(
-                "zero steady-state error without load",
-                rec.name,
-                label,
-                f"|mean e| = {_fmt(pre, unit)}",
-                f"≤ {zero:.2g} {unit}",
-                _verdict(pre <= zero),
-            )
-        )
-        post = np.asarray(m["post_load"]["mean"])
+    moving = cfg.reference.kind != "constant"
+    zero = ZERO_ERROR[cfg.space]
+    pre, what = _steady(m["pre_load"], moving)
+    claim(
+        "zero steady-state error without load",
+        f"{what} = {_fmt(pre, unit)}",
+        f"≤ {zero:g} {unit}",
+        None if math.isnan(pre) else pre <= zero,
+    )
+    if m.get("load_applied", cfg.load.enabled):
+        post_err, what = _steady(m["post_load"], moving)
         if cfg.controller.kind == "ismc":
-            v = float(np.abs(post).max())
-            out.append(
-                Claim(
-                    "zero steady-state error under load",
-                    rec.name,
-                    label,
-                    f"|mean e| = {_fmt(v, unit)}",
-                    f"≤ {zero:.2g} {unit}",
-                    _verdict(v <= zero),
-                )
+            claim(
+                "zero steady-state error under load",
+                f"{what} = {_fmt(post_err, unit)}",
+                f"≤ {zero:g} {unit}",
+                None if math.isnan(post_err) else post_err <= zero,
             )
         if cfg.controller.kind == "pd_gravity":
+            post = np.asarray(m["post_load"]["mean"])
             pred = np.asarray(m["pd_offset_predicted"])
             rel = float(np.abs(post - pred).max() / np.abs(pred).max())
-            out.append(
-                Claim(
-                    "PD plus gravity keeps an offset under load",
-                    rec.name,
-                    label,
-                    f"offset {np.array2string(post, precision=4)} vs −τ_l/Kp "
-                    f"{np.array2string(pred, precision=4)} {unit} ({rel * 100:.1f} % off)",
-                    f"within {PD_OFFSET_REL * 100:.0f} % of −τ_l/Kp",
-                    _verdict(rel <= PD_OFFSET_REL),
-                )
+            claim(
+                "PD plus gravity keeps an offset under load",
+                f"offset {np.array2string(post, precision=4)} vs −τ_l/Kp "
+                f"{np.array2string(pred, precision=4)} {unit} ({rel * 100:.1f} % off)",
+                f"within {PD_OFFSET_REL * 100:.0f} % of −τ_l/Kp",
+                rel <= PD_OFFSET_REL,
             )
     if "integral" in m and cfg.reference.kind == "constant":  # fig. 6: constant reference
         it = m["integral"]
         target = np.asarray(it["static_target"])
         err = float(np.max(it["abs_error"]))
         tol = TAU0_REL * float(np.abs(target).max())
-        out.append(
-            Claim(
-                "τ0 converges to G + τ_l",
-                rec.name,
-                label,
-                f"max |−τ0 − target| = {err:.3g} {it['unit']}",
-                f"≤ {tol:.2g} {it['unit']} (5 %)",
-                _verdict(err <= tol),
-            )
+        claim(
+            "τ0 converges to G + τ_l",
+            f"max |−τ0 − target| = {err:.3g} {it['unit']}",
+            f"≤ {tol:.2g} {it['unit']} (5 %)",
+            err <= tol,
         )
     return out
 

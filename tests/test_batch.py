@@ -60,12 +60,13 @@ def test_batch_equals_single_episode_runner_bit_for_bit():
             np.testing.assert_array_equal(b.arrays[k], s.arrays[k], err_msg=f"{cfg.name}: {k}")
 
 
-def test_diverging_episode_stops_alone_with_status():
+@pytest.mark.parametrize("load", [1e5, 1e9])  # 1e9: MuJoCo flags the state as bad (NaN)
+def test_diverging_episode_stops_alone_with_status(load):
     ok = EpisodeConfig(duration=1.0, seed=1)
     # an absurd integral gain and a huge load: the arm spins up past max_qd
     wild = dataclasses.replace(
         ok, name="wild", controller=ControllerConfig(K0=0.0, K1=0.0, K2=1e7),
-        load=LoadConfig(time=0.0, torque=(1e5, 1e5, 1e5)), max_qd=50.0,
+        load=LoadConfig(time=0.0, torque=(load,) * 3), max_qd=50.0,
     )  # fmt: skip
     a, b = run_batch([ok, wild])
     assert a.status == "ok" and len(a.t) == 1000

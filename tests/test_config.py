@@ -11,6 +11,14 @@ from puma_ismc.config import ConfigError, ExperimentConfig, load_experiment, par
 CONFIGS = Path(__file__).resolve().parent.parent / "experiments" / "configs"
 
 
+def test_resolved_config_round_trips_through_toml(tmp_path):
+    from puma_ismc.config import to_toml
+
+    cfg = load_experiment(CONFIGS / "task_space.toml", ["noise.enabled=false", "seed=7"])
+    (tmp_path / "c.toml").write_text(to_toml(cfg))
+    assert load_experiment(tmp_path / "c.toml") == cfg
+
+
 @pytest.mark.parametrize("name", ["joint_space", "task_space"])
 def test_shipped_configs_load_with_paper_gains(name):
     cfg = load_experiment(CONFIGS / f"{name}.toml")
@@ -25,9 +33,10 @@ def test_shipped_configs_load_with_paper_gains(name):
 def test_overrides_are_typed():
     cfg = load_experiment(
         CONFIGS / "joint_space.toml",
-        ["controller.K0=80", "noise.enabled=false", "controller.switching=sign", "seed=5"],
+        ["controller.K0=80", "noise.enabled=false", "controller.gravity_at=reference", "seed=5"],
     )
     assert cfg.controller.K0 == 80.0 and cfg.noise.enabled is False and cfg.seed == 5
+    assert cfg.controller.gravity_at == "reference"  # a bare word is read as a string
     assert parse_override("load.torque=[1, 2, 3]") == (["load", "torque"], [1, 2, 3])
 
 
@@ -54,13 +63,22 @@ def test_expand_gives_one_episode_per_reference_and_controller():
         ("load.torque=[1, 2]", ["load.torque", "3 finite numbers"]),
         ("controller.K9=1", ["unknown key controller.K9", "K0"]),
         ("bogus=1", ["unknown key bogus"]),
-        ("controller.switching=sigmoid", ["controller.switching", "'sat'"]),
+        ("controller.switching=sigmoid", ["controller.switching"]),
         ("controllers=['pd_gravity', 'lqr']", ["controllers", "'lqr' is unknown"]),
+        ("controllers=['pd_gravity', 'pd_gravity']", ["controllers", "appears twice"]),
+        ("duration=1e6", ["duration", "(0.0, 600.0]"]),
+        ("controller.switching=sign", ["controller.switching", "`controllers` list"]),
+        ("reference.kind=sinusoid", ["reference.kind", "`references` list"]),
+        ("reference.center=[5, 5, 5]", ["reference", "reach"]),
     ],
 )
 def test_invalid_values_name_the_key(override, words):
+    from puma_ismc.episode import validate
+
+    name = "task_space" if override.startswith("reference.center") else "joint_space"
     with pytest.raises(ConfigError) as exc:
-        load_experiment(CONFIGS / "joint_space.toml", [override])
+        for ep in load_experiment(CONFIGS / f"{name}.toml", [override]).episodes():
+            validate(ep)
     for w in words:
         assert w in str(exc.value), (w, str(exc.value))
 
@@ -93,3 +111,12 @@ def test_space_and_reference_must_agree():
     cfg = ExperimentConfig(space="task", references=("constant",))
     with pytest.raises(ConfigError, match="space"):
         validate(cfg.episodes()[0])
+
+
+def test_episode_config_lists_the_allowed_switching_functions():
+    from puma_ismc.config import EpisodeConfig, from_dict
+
+    with pytest.raises(
+        ConfigError, match=r"controller.switching = 'sigmoid'.*'sign', 'sat', 'tanh'"
+    ):
+        from_dict(EpisodeConfig, {"controller": {"switching": "sigmoid"}})

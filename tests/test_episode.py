@@ -51,6 +51,7 @@ def test_ismc_exact_sign_removes_the_load_error(plant):
     rec = run_episode(cfg, plant)
     assert np.abs(_post_mean(rec)).max() < 1e-3
     # eq. 17: the integral term supplies the static torques, −τ0 → G(q) + τ_l
+    # (within 5 % of the 10 N·m load: the claims table's tolerance for this claim)
     m = compute(rec)["integral"]
     np.testing.assert_allclose(m["minus_tau0_final"], m["static_target"], atol=0.05 * 10.0)
 
@@ -88,8 +89,19 @@ def test_task_space_applied_torque_within_limits_and_starts_on_path(plant):
     rec = run_episode(cfg, plant)
     assert (np.abs(rec.tau) <= pm.TORQUE_LIMITS[:3]).all()
     np.testing.assert_allclose(rec.x[0], rec.x_ref[0], atol=1e-9)  # IK at x_d(0)
-    # the branch nearest the constant reference: elbow on the same side
-    assert np.abs(rec.q[0] - pm.Q_REFERENCE).max() < 1.0
+    # the branch nearest the constant reference, among the solutions from many starts
+    from puma_ismc.references import IKError, inverse_kinematics
+
+    sols = []
+    for guess in np.random.default_rng(0).uniform(-np.pi, np.pi, (60, 3)):
+        try:
+            q = inverse_kinematics(rec.x_ref[0], guess)
+        except IKError:
+            continue
+        sols.append(np.angle(np.exp(1j * q)))  # wrap to (−π, π]
+    dist = [np.linalg.norm(np.angle(np.exp(1j * (q - pm.Q_REFERENCE)))) for q in sols]
+    assert len({tuple(np.round(q, 6)) for q in sols}) >= 2  # several branches exist
+    assert np.linalg.norm(rec.q[0] - pm.Q_REFERENCE) <= min(dist) + 1e-9
 
 
 def test_same_seed_bit_identical_different_seed_differs(plant):
@@ -100,6 +112,8 @@ def test_same_seed_bit_identical_different_seed_differs(plant):
         np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=k)
     c = run_episode(dataclasses.replace(cfg, seed=12), plant)
     assert not np.array_equal(a.q, c.q)
+    fresh = run_episode(cfg)  # a plant compiled anew gives the same bits
+    np.testing.assert_array_equal(fresh.state, a.state)
 
 
 def test_controller_sees_only_the_noisy_measurement(plant):
@@ -114,20 +128,24 @@ def test_controller_sees_only_the_noisy_measurement(plant):
 
 
 def test_load_enters_as_minus_tau_l_through_mujoco(plant):
-    # Hold the arm with the exact holding torque from MuJoCo itself; the load then accelerates
-    # the arm as M q̈ = −τ_l. Check the first step's q̈ against M⁻¹(−τ_l).
+    # From the recorded state of the first loaded step, M (q̈_loaded − q̈_unloaded) = −τ_l:
+    # the load enters eq. 24 as τ − τ_l, through qfrc_applied, from the first instant t ≥ 0.2 s.
     cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET, duration=0.5)
-    rec = run_episode(cfg, plant)
-    k = np.argmax(rec.load[:, 0] > 0) if rec.load.any() else None
-    assert k is None  # load at 5 s is outside a 0.5 s episode
     late = dataclasses.replace(cfg, load=dataclasses.replace(cfg.load, time=0.2))
     rec = run_episode(late, plant)
     k = int(np.argmax(rec.load[:, 0] > 0))
-    assert rec.t[k] == pytest.approx(0.2)
+    assert rec.t[k] == pytest.approx(0.2) and not rec.load[:k].any()
     np.testing.assert_array_equal(rec.load[k], [10.0, 10.0, 10.0])
     d = mujoco.MjData(plant)
-    mujoco.mj_setState(plant, d, rec.state[k + 1], rec.meta["state_spec"])
+    mujoco.mj_setState(plant, d, rec.state[k], rec.meta["state_spec"])
     np.testing.assert_array_equal(d.qfrc_applied, -rec.load[k])
+    mujoco.mj_forward(plant, d)
+    M = np.zeros((3, 3))
+    mujoco.mj_fullM(plant, d, M)
+    qacc_loaded = d.qacc.copy()
+    d.qfrc_applied[:] = 0
+    mujoco.mj_forward(plant, d)
+    np.testing.assert_allclose(M @ (qacc_loaded - d.qacc), -rec.load[k], atol=1e-9)
 
 
 def test_payload_adds_point_mass_gravity_at_the_wrist():
@@ -154,12 +172,17 @@ def test_mass_scale_scales_link_dynamics_not_armature():
 
 
 def test_variation_reaches_the_plant_only():
-    cfg = EpisodeConfig(variation=VariationConfig(payload_mass=3.0), noise=QUIET, duration=10.0)
+    # PD+G's Ĝ is the nominal closed form, so the payload's holding torque ΔG = −Jᵀ(0, 0, m g)
+    # is uncompensated: Kp e = −ΔG at steady state, e = Jᵀ(0, 0, m g)/Kp. Linearising ΔG about
+    # q_d errs by |e|·|∂ΔG/∂q|/|ΔG| ≈ |e| ≈ 3 %, so 10 % is the bound.
+    m = 3.0
+    cfg = EpisodeConfig(variation=VariationConfig(payload_mass=m), noise=QUIET, duration=5.0)
     cfg = dataclasses.replace(cfg, controller=ControllerConfig(kind="pd_gravity"))
     rec = run_episode(cfg)
-    # PD+G's Ĝ is the nominal closed form, so the payload's gravity shows up as an extra offset
     sel = (rec.t > 4.0) & (rec.t < 5.0)
-    assert np.abs((rec.q - rec.q_ref)[sel].mean(axis=0)).max() > 5e-3
+    offset = (rec.q - rec.q_ref)[sel].mean(axis=0)
+    expected = pm.jacobian(pm.Q_REFERENCE).T @ np.array([0, 0, m * 9.81]) / cfg.controller.Kp
+    np.testing.assert_allclose(offset, expected, rtol=0.10, atol=1e-4)
 
 
 def test_rk4_at_1ms_is_converged(plant):

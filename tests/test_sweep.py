@@ -46,7 +46,11 @@ def test_robustness_study_on_a_local_dask_cluster_equals_local(tmp_path):
 
     from experiments.robustness import main
 
-    args = ["--episodes", "3", "--set", "episode.duration=1.0", "--set", "worst=0", "--no-progress"]
+    # chunk_size 2: 9 episodes make 5 Dask tasks, spread over 2 workers
+    args = [
+        "--episodes", "3", "--set", "episode.duration=1.0", "--set", "worst=0",
+        "--set", "chunk_size=2", "--no-progress",
+    ]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "local")]) == 0
     with LocalCluster(
         n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
