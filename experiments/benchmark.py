@@ -30,11 +30,12 @@ import numpy as np
 from mujoco import rollout
 
 from puma_ismc.batch import run_batch
-from puma_ismc.config import EpisodeConfig, LoadConfig, VariationConfig
+from puma_ismc.config import EpisodeConfig
 from puma_ismc.disturbances import build_plant
 from puma_ismc.episode import prepare_plant, run_episode
 from puma_ismc.paper_sim import simulate
 from puma_ismc.provenance import versions
+from puma_ismc.sweep import draws, episode_for
 
 TARGETS = {
     "b/a": ("≤", 2.0),
@@ -51,28 +52,6 @@ def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), times
-
-
-def monte_carlo_configs(
-    n: int, root_seed: int = 2026, duration: float = 10.0
-) -> list[EpisodeConfig]:
-    """n paper episodes with per-episode seeds and random payload, mass scale and load."""
-    seeds = np.random.SeedSequence(root_seed).spawn(n)
-    out = []
-    for i, ss in enumerate(seeds):
-        rng = np.random.default_rng(ss)
-        out.append(
-            EpisodeConfig(
-                name=f"mc{i:03d}",
-                duration=duration,
-                seed=int(ss.generate_state(1)[0]),
-                variation=VariationConfig(
-                    payload_mass=float(rng.uniform(0, 5)), mass_scale=float(rng.uniform(0.8, 1.2))
-                ),
-                load=LoadConfig(time=float(rng.uniform(3, 7)), torque=tuple(rng.uniform(0, 15, 3))),
-            )
-        )
-    return out
 
 
 def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
@@ -113,12 +92,13 @@ def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
         results["c"]["mcap_bytes"] = (tmp / "bench.mcap").stat().st_size
     timed("d", "closed form + RK4 in numpy", lambda: simulate(cfg), reps=max(1, min(3, repeats)))
 
-    mc = monte_carlo_configs(episodes, duration=duration)
+    # the robustness study's draws: SeedSequence seeds, payload, mass scale, load size and time
+    mc = [episode_for(cfg, "ismc/sat", d) for d in draws(episodes, root_seed=2026)]
     timed(
         "serial",
         f"{episodes} episodes, run_episode one by one",
         lambda: [run_episode(c) for c in mc],
-        reps=1,
+        reps=max(1, min(3, repeats)),
     )
     timed(
         "batch",

@@ -136,6 +136,23 @@ class EpisodeConfig:
     initial: InitialConfig = field(default_factory=InitialConfig)
 
 
+def parse_controller(name: str) -> tuple[str, str | None]:
+    """``"ismc/sat"`` → ("ismc", "sat"); ``"pd_gravity"`` → ("pd_gravity", None)."""
+    kind, _, switching = name.partition("/")
+    return kind, switching or None
+
+
+def controller_name(c: ControllerConfig) -> str:
+    """The inverse of :func:`parse_controller`: "ismc/<switching>" or the kind."""
+    return f"ismc/{c.switching}" if c.kind == "ismc" else c.kind
+
+
+def with_controller(c: ControllerConfig, name: str) -> ControllerConfig:
+    """``c`` with the kind (and switching function) of ``name``."""
+    kind, switching = parse_controller(name)
+    return dataclasses.replace(c, kind=kind, **({"switching": switching} if switching else {}))
+
+
 CONTROLLER_CHOICES = (
     "pd_gravity",
     "ismc/sat",

@@ -60,8 +60,18 @@ def build_plant(
             b = spec.body(name)
             b.mass = b.mass * variation.mass_scale
             b.inertia = np.asarray(b.inertia) * variation.mass_scale
+    # On the last link, at the wrist centre: it rides the flange when the wrist is free. All
+    # frames are aligned at q = 0, so its position there is the site's minus the offsets of
+    # link4..link6 from link 3.
     site = spec.site(SITE)
-    p = site.parent.add_body(name="payload", pos=site.pos)
+    carrier = spec.body("link6")
+    pos = np.array(site.pos, float)
+    b = carrier
+    while b.name != site.parent.name:
+        assert np.allclose(b.quat, [1, 0, 0, 0]), b.name
+        pos -= np.array(b.pos, float)
+        b = b.parent
+    p = carrier.add_body(name="payload", pos=pos)
     p.explicitinertial = True
     p.ipos = [0.0, 0.0, 0.0]
     p.mass = variation.payload_mass

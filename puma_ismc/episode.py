@@ -253,10 +253,9 @@ def plan_episode(cfg: EpisodeConfig, nv: int = 3) -> Plan:
 def state_slices(m: mujoco.MjModel, spec: int = STATE_SPEC) -> dict[str, slice]:
     """Where qpos, qvel and ctrl sit in a state vector of ``spec`` (mj_getState's layout)."""
     out = {}
-    for name, bit in (("qpos", "QPOS"), ("qvel", "QVEL"), ("ctrl", "CTRL")):
-        b = int(getattr(mujoco.mjtState, f"mjSTATE_{bit}"))
-        start = mujoco.mj_stateSize(m, spec & (b - 1))
-        out[name] = slice(start, start + mujoco.mj_stateSize(m, b))
+    for name in ("qpos", "qvel", "ctrl"):
+        cols = spec_columns(m, int(getattr(mujoco.mjtState, f"mjSTATE_{name.upper()}")), spec)
+        out[name] = slice(int(cols[0]), int(cols[-1]) + 1)
     return out
 
 

@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from puma_ismc import paper_model as pm  # noqa: E402
+from puma_ismc.config import controller_name  # noqa: E402
 from puma_ismc.episode import Recording  # noqa: E402
 from puma_ismc.metrics import true_error  # noqa: E402
 
@@ -34,8 +35,7 @@ LABELS = {
 
 
 def controller_id(rec: Recording) -> str:
-    c = rec.config.controller
-    return f"ismc/{c.switching}" if c.kind == "ismc" else c.kind
+    return controller_name(rec.config.controller)
 
 
 def _style(rec: Recording) -> dict:

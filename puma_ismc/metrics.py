@@ -29,6 +29,13 @@ from puma_ismc import paper_model as pm
 from puma_ismc.episode import Recording
 
 
+def largest(values) -> float:
+    """The largest value that is not NaN (inf counts: "never settled"); NaN if there is none."""
+    v = np.asarray([np.nan if x is None else x for x in np.ravel(values)], float)
+    v = v[~np.isnan(v)]
+    return float(v.max()) if v.size else math.nan
+
+
 def true_error(rec: Recording) -> np.ndarray:
     """q − q_d (rad) in joint space, x − x_d (m) in task space; shape (n, 3)."""
     if rec.config.space == "task":

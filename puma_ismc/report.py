@@ -25,6 +25,7 @@ import numpy as np
 
 from puma_ismc.episode import Recording
 from puma_ismc.figures import LABELS, controller_id
+from puma_ismc.metrics import largest
 
 OVERSHOOT_PCT = 1.0
 SETTLING_S = 0.5
@@ -56,11 +57,6 @@ def _fmt(v: float, unit: str = "") -> str:
     return f"{v:.3g}{(' ' + unit) if unit else ''}"
 
 
-def _max(values) -> float:
-    vals = [v for v in values if v is not None and not math.isnan(v)]
-    return max(vals) if vals else math.nan
-
-
 def _verdict(ok: bool | None) -> str:
     return "n/a" if ok is None else ("holds" if ok else "fails")
 
@@ -69,7 +65,7 @@ def _steady(window: dict, moving: bool) -> tuple[float, str]:
     """The steady error of a window: |mean| on a constant reference, RMS on a moving one (a
     1 s mean of an oscillating error depends on the phase)."""
     key, label = ("rms", "RMS e") if moving else ("mean", "|mean e|")
-    return _max(np.abs(window[key]).tolist()), label
+    return largest(np.abs(window[key]).tolist()), label
 
 
 def claims_for(rec: Recording, m: dict) -> list[Claim]:
@@ -94,14 +90,14 @@ def claims_for(rec: Recording, m: dict) -> list[Claim]:
         return out  # a model-based reference point, not a subject of the paper's claims
 
     on_path = m.get("starts_on_reference", False)
-    ov = _max(m["overshoot_pct"])
+    ov = largest(m["overshoot_pct"])
     claim(
         "no overshoot",
         "starts on the path" if on_path or math.isnan(ov) else f"{ov:.2f} % of the step",
         f"≤ {OVERSHOOT_PCT} %",
         None if on_path or math.isnan(ov) else ov <= OVERSHOOT_PCT,
     )
-    st5, st2 = _max(m["settling_5pct_s"]), _max(m["settling_2pct_s"])
+    st5, st2 = largest(m["settling_5pct_s"]), largest(m["settling_2pct_s"])
     claim(
         "settles in < 0.5 s",
         "starts on the path" if on_path else f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}",
@@ -177,12 +173,12 @@ def summary_rows(recs: list[Recording], metrics: dict[str, dict]) -> list[list[s
             [
                 r.name,
                 m["status"],
-                _fmt(_max(m["overshoot_pct"])),
-                _fmt(_max(m["settling_5pct_s"])),
+                _fmt(largest(m["overshoot_pct"])),
+                _fmt(largest(m["settling_5pct_s"])),
                 _fmt(float(np.abs(m["pre_load"]["mean"]).max()) * scale, unit),
                 _fmt(float(np.abs(m["post_load"]["mean"]).max()) * scale, unit),
-                _fmt(_max(m["chattering_Nm"])),
-                _fmt(_max(m["saturation_s"])),
+                _fmt(largest(m["chattering_Nm"])),
+                _fmt(largest(m["saturation_s"])),
             ]
         )
     return rows

@@ -14,9 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from puma_ismc.batch import run_batch
-from puma_ismc.config import ConfigError, EpisodeConfig, LoadConfig, VariationConfig
+from puma_ismc.config import (
+    ConfigError,
+    EpisodeConfig,
+    LoadConfig,
+    VariationConfig,
+    with_controller,
+)
 from puma_ismc.episode import Recording
-from puma_ismc.metrics import compute
+from puma_ismc.metrics import compute, largest
 
 
 def _range(default: tuple[float, float], **meta) -> object:
@@ -73,25 +79,21 @@ def draws(n: int, root_seed: int, ranges: Ranges = Ranges()) -> list[Draw]:
 
 def episode_for(base: EpisodeConfig, controller: str, draw: Draw) -> EpisodeConfig:
     """``base`` with the draw's seed, variation and load, and the controller ("ismc/sat", ...)."""
-    kind, _, sw = controller.partition("/")
-    ctrl = dataclasses.replace(base.controller, kind=kind, **({"switching": sw} if sw else {}))
     return dataclasses.replace(
         base,
         name=f"{controller.replace('/', '_')}-{draw.index:05d}",
         seed=draw.seed,
-        controller=ctrl,
+        controller=with_controller(base.controller, controller),
         variation=VariationConfig(draw.payload_mass, draw.mass_scale),
         load=LoadConfig(enabled=True, time=draw.load_time, torque=draw.load_torque),
     )
 
 
 def _max(values) -> float | None:
-    """Largest finite value, or None if there is none (NaN: undefined, inf: never settled)."""
-    v = np.asarray(values, float)
-    if np.isinf(v).any():
-        return None
-    v = v[np.isfinite(v)]
-    return float(v.max()) if v.size else None
+    """:func:`~puma_ismc.metrics.largest` as a table cell: None unless finite (NaN: undefined,
+    inf: never settled)."""
+    v = largest(values)
+    return v if np.isfinite(v) else None
 
 
 def row(rec: Recording, m: dict | None = None) -> dict:
