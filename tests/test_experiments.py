@@ -104,3 +104,13 @@ def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(
     ep = read_episode(tmp_path / "circle-pd_gravity.mcap")  # the first episode, cut at 2.5 s
     assert ep.complete and ep.status == status and len(ep.arrays["t"]) == 2500
     assert "forced mid-episode" in ep.message
+
+
+def test_boundary_layer_study_narrow_phi_reaches_zero_error(tmp_path, capsys):
+    from experiments.boundary_layer import main
+
+    assert main(["--phi", "5", "0.05", "--out", str(tmp_path)]) == 0
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith(("sat", "sgn"))]
+    verdict = {ln.split()[0]: ln.split()[-1] for ln in rows}
+    assert verdict == {"sat(s/5)": "no", "sat(s/0.05)": "yes", "sgn(s)": "yes"}
+    assert (tmp_path / "report.md").exists()
