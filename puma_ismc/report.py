@@ -174,7 +174,7 @@ def summary_rows(recs: list[Recording], metrics: dict[str, dict]) -> list[list[s
                 r.name,
                 m["status"],
                 _fmt(largest(m["overshoot_pct"])),
-                _fmt(largest(m["settling_5pct_s"])),
+                "on path" if m.get("starts_on_reference") else _fmt(largest(m["settling_5pct_s"])),
                 _fmt(float(np.abs(m["pre_load"]["mean"]).max()) * scale, unit),
                 _fmt(float(np.abs(m["post_load"]["mean"]).max()) * scale, unit),
                 _fmt(largest(m["chattering_Nm"])),
