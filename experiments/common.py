@@ -58,7 +58,7 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
     ap.add_argument(
         "--no-serve", action="store_true", help="write the files and exit (no replay server)"
     )
-    ap.add_argument("--no-mcap", action="store_true", help="skip MCAP logs and the HTML replay")
+    ap.add_argument("--no-mcap", action="store_true", help="skip the MCAP logs and replay.html")
     ap.add_argument(
         "--live",
         action="store_true",
@@ -210,25 +210,25 @@ def run_experiment(
         print(f"  fails: {c.claim} — {c.episode} ({c.measured})")
     print(f"\nwrote {out} ({time.perf_counter() - t_all:.1f} s): report.md, metrics.json, "
           f"{len(figs)} figures, {len(recs)} .npz")  # fmt: skip
-    if args.no_mcap:
-        return result
-
-    t0 = time.perf_counter()
-    mcaps = [
-        write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text) for r in recs
-    ]
     head = headline(recs)
-    scene = replay.build_replay(head, model=plant)
-    html = replay.write_html(scene, out / "replay.html")
-    print(f"MCAP logs ({time.perf_counter() - t0:.1f} s; open in Foxglove with "
-          f"assets/foxglove_layout.json):")  # fmt: skip
-    for p in mcaps:
-        print(f"  {p}")
-    print(f"replay of {head.name}: {html}")
+    scene = None
+    if not args.no_mcap:
+        t0 = time.perf_counter()
+        mcaps = [
+            write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text)
+            for r in recs
+        ]
+        scene = replay.build_replay(head, model=plant)
+        html = replay.write_html(scene, out / "replay.html")
+        print(f"MCAP logs ({time.perf_counter() - t0:.1f} s; open in Foxglove with "
+              f"assets/foxglove_layout.json):")  # fmt: skip
+        for p in mcaps:
+            print(f"  {p}")
+        print(f"replay of {head.name}: {html}")
     if args.live:
         live.stream_live(head, model=plant, wait_for_subscriber=60.0, hold=args.no_serve)
     if not args.no_serve:
-        replay.serve_forever(scene, port=args.port)
+        replay.serve_forever(scene or replay.build_replay(head, model=plant), port=args.port)
     return result
 
 
