@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import CONFIG_DIR, _json_safe, default_out
+from experiments.common import CONFIG_DIR, default_out, json_safe
 from puma_ismc.batch import run_batch
 from puma_ismc.config import ConfigError, load_experiment, with_controller
 from puma_ismc.metrics import compute, largest
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         data[rec.name] = m
     out = args.out if args.out is not None else default_out("boundary_layer")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(_json_safe(data), indent=2))
+    (out / "metrics.json").write_text(json.dumps(json_safe(data), indent=2))
     (out / "report.md").write_text(
         f"# ISMC boundary layer, {args.space} space\n\n{__doc__.split(chr(10))[0]}\n\n"
         f"'Zero error': both below {ZERO_ERROR[args.space] * scale:g} {unit}.\n\n"

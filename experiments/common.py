@@ -42,7 +42,7 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
         "--config",
         type=Path,
         default=CONFIG_DIR / f"{name}.toml",
-        help="TOML config (default: experiments/configs/%(prog)s.toml)".replace("%(prog)s", name),
+        help=f"TOML config (default: experiments/configs/{name}.toml)",
     )
     ap.add_argument(
         "--set",
@@ -71,15 +71,16 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
     return ap
 
 
-def _json_safe(x):
+def json_safe(x):
+    """Data for json.dumps: NaN and inf become null, numpy scalars Python numbers."""
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, np.generic):
-        return _json_safe(x.item())
+        return json_safe(x.item())
     return x
 
 
@@ -118,7 +119,9 @@ def run_experiment(
     (out / "config.toml").write_text(config_text)
     run_info = {
         "experiment": name,
-        "command": " ".join([f"python -m experiments.{name}", *(argv or sys.argv[1:])]),
+        "command": " ".join(
+            [f"python -m experiments.{name}", *(argv if argv is not None else sys.argv[1:])]
+        ),
         "config_file": str(args.config),
         "overrides": args.overrides,
         "seed": cfg.seed,
@@ -126,7 +129,7 @@ def run_experiment(
         "versions": versions(),
         "started": datetime.now().isoformat(timespec="seconds"),
     }
-    (out / "run.json").write_text(json.dumps(_json_safe(run_info), indent=2))
+    (out / "run.json").write_text(json.dumps(json_safe(run_info), indent=2))
 
     plant = build_plant(ModelVariation(cfg.variation.payload_mass, cfg.variation.mass_scale))
     recs: list[Recording] = []
@@ -154,7 +157,7 @@ def run_experiment(
         }
         recs.append(rec)
         print(f"[{i}/{len(episodes)}] {rec.name}: {rec.status} ({time.perf_counter() - t0:.2f} s)")
-    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2))
+    (out / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2))
 
     claims = [c for r in recs for c in report.claims_for(r, metrics[r.name]["metrics"])]
     result = RunResult(out, cfg, recs, {k: v["metrics"] for k, v in metrics.items()}, claims)

@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from experiments.common import CONFIG_DIR, _json_safe, default_out  # noqa: E402
+from experiments.common import CONFIG_DIR, default_out, json_safe  # noqa: E402
 from puma_ismc.config import (  # noqa: E402
     CONTROLLER_CHOICES,
     ConfigError,
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out if args.out is not None else default_out("robustness")
     out.mkdir(parents=True, exist_ok=True)
     info = {"config": to_dict(cfg), "scheduler": args.scheduler, "versions": versions()}
-    (out / "run.json").write_text(json.dumps(_json_safe(info), indent=2))
+    (out / "run.json").write_text(json.dumps(json_safe(info), indent=2))
     t0 = time.perf_counter()
     rows = run_sweep(
         episodes, scheduler=args.scheduler, chunk_size=cfg.chunk_size, progress=not args.no_progress
