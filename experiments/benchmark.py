@@ -33,6 +33,7 @@ from puma_ismc.batch import run_batch
 from puma_ismc.config import EpisodeConfig
 from puma_ismc.disturbances import build_plant
 from puma_ismc.episode import prepare_plant, run_episode
+from puma_ismc.logs import write_mcap
 from puma_ismc.paper_sim import simulate
 from puma_ismc.provenance import versions
 from puma_ismc.sweep import draws, episode_for
@@ -77,19 +78,14 @@ def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
     print(f"benchmark: {nstep} physics steps per episode ({len(rec.t)} control steps)")
     timed("a", "mujoco.rollout, open loop", lambda: rollout.rollout(plant, data, x0, ctrl))
     timed("b", "harness episode (ISMC, noise, load, recording)", lambda: run_episode(cfg, plant))
-    try:
-        from puma_ismc.logs import write_mcap
-    except ImportError:  # pragma: no cover - the logging module is optional here
-        write_mcap = None
-    if write_mcap is not None:
-        tmp = Path(tempfile.mkdtemp())
+    tmp = Path(tempfile.mkdtemp())
 
-        def with_mcap():
-            r = run_episode(cfg, plant)
-            write_mcap(r, tmp / "bench.mcap", model=plant)
+    def with_mcap():
+        r = run_episode(cfg, plant)
+        write_mcap(r, tmp / "bench.mcap", model=plant)
 
-        timed("c", "harness episode + MCAP", with_mcap)
-        results["c"]["mcap_bytes"] = (tmp / "bench.mcap").stat().st_size
+    timed("c", "harness episode + MCAP", with_mcap)
+    results["c"]["mcap_bytes"] = (tmp / "bench.mcap").stat().st_size
     timed("d", "closed form + RK4 in numpy", lambda: simulate(cfg), reps=max(1, min(3, repeats)))
 
     # the robustness study's draws: SeedSequence seeds, payload, mass scale, load size and time
@@ -108,10 +104,12 @@ def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
     )
 
     med = {k: v["median_s"] for k, v in results.items()}
-    ratios = {"b/a": med["b"] / med["a"], "d/b": med["d"] / med["b"]}
-    if "c" in med:
-        ratios["c/b"] = med["c"] / med["b"]
-    ratios["serial/batch"] = med["serial"] / med["batch"]
+    ratios = {
+        "b/a": med["b"] / med["a"],
+        "c/b": med["c"] / med["b"],
+        "d/b": med["d"] / med["b"],
+        "serial/batch": med["serial"] / med["batch"],
+    }
     verdicts = {
         k: (v <= TARGETS[k][1]) if TARGETS[k][0] == "≤" else (v >= TARGETS[k][1])
         for k, v in ratios.items()

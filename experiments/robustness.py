@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import json
 import sys
 import time
@@ -34,7 +33,8 @@ from puma_ismc.config import (  # noqa: E402
     load_experiment,
     to_dict,
 )
-from puma_ismc.episode import validate  # noqa: E402
+from puma_ismc.episode import run_episode, validate  # noqa: E402
+from puma_ismc.logs import write_mcap  # noqa: E402
 from puma_ismc.provenance import versions  # noqa: E402
 from puma_ismc.report import markdown_table, text_table  # noqa: E402
 from puma_ismc.sweep import Ranges, draws, episode_for, run_sweep  # noqa: E402
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{np.median(ch):.3g}" if ch.size else "n/a",
         ])  # fmt: skip
 
-    logged = log_worst(cfg, rows, out)
+    logged = log_worst(cfg, episodes, rows, out)
     diverged = sum(r["status"] != "ok" for r in rows)
     md = [
         "# Robustness study",
@@ -187,18 +187,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def log_worst(cfg: RobustnessConfig, rows: list[dict], out: Path) -> list[Path]:
+def log_worst(
+    cfg: RobustnessConfig, episodes: list[EpisodeConfig], rows: list[dict], out: Path
+) -> list[Path]:
     """Re-run the worst episodes of each controller (same config and seed: same numbers) and
     write their full MCAP logs."""
-    if cfg.worst == 0:
-        return []
-    try:
-        from puma_ismc.logs import write_mcap
-    except ImportError:  # pragma: no cover
-        return []
-    from puma_ismc.episode import run_episode
-
-    by_name = {e.name: e for e in cfg.episodes()}
+    by_name = {e.name: e for e in episodes}
     paths = []
     (out / "worst").mkdir(exist_ok=True)
 
@@ -208,7 +202,7 @@ def log_worst(cfg: RobustnessConfig, rows: list[dict], out: Path) -> list[Path]:
     for c in cfg.controllers:
         rs = sorted((r for r in rows if r["controller"] == c), key=badness, reverse=True)
         for r in rs[: cfg.worst]:
-            rec = run_episode(dataclasses.replace(by_name[r["episode"]]))
+            rec = run_episode(by_name[r["episode"]])
             paths.append(write_mcap(rec, out / "worst" / f"{rec.name}.mcap"))
     return paths
 

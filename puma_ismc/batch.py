@@ -22,6 +22,7 @@ from puma_ismc.episode import (
     BAD_STATE_WARNINGS,
     GAIN_FIELDS,
     STATE_SPEC,
+    Plan,
     Recording,
     divergence_message,
     finish,
@@ -100,12 +101,16 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
     qvel[:] = np.stack([p.qd0 for p in plans])
     batch.forward()
 
-    stack = lambda name: np.stack([getattr(p, name) for p in plans], axis=1)  # noqa: E731
+    def stack(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
+        """(n, B, ...) from each plan's (n, ...) array."""
+        return np.stack([get(p) for p in plans], axis=1)
+
     t = plans[0].t
-    nq, nqd, neg_load = stack("noise_q"), stack("noise_qd"), -stack("load")
-    ref_pos = np.stack([p.ref.pos for p in plans], axis=1)
-    ref_vel = np.stack([p.ref.vel for p in plans], axis=1)
-    ref_acc = np.stack([p.ref.acc for p in plans], axis=1)
+    nq, nqd = stack(lambda p: p.noise_q), stack(lambda p: p.noise_qd)
+    neg_load = -stack(lambda p: p.load)
+    ref_pos, ref_vel, ref_acc = (
+        stack(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc")
+    )
     changes = set().union(*(p.load_changes() for p in plans))
 
     ctrl = batched_controller(cfgs)
@@ -159,4 +164,4 @@ def _run_group(cfgs, plans, nthread: int) -> list[Recording]:
     return recs
 
 
-__all__ = ["STATE_SPEC", "group_key", "run_batch"]
+__all__ = ["batched_controller", "group_key", "run_batch"]

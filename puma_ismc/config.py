@@ -271,14 +271,7 @@ def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
             return tuple(value)
         if "len" in meta and len(value) != meta["len"]:
             raise bad(f"got {len(value)} values")
-        out = []
-        for item in value:
-            if isinstance(item, bool) or not isinstance(item, int | float):
-                raise bad()
-            if not math.isfinite(float(item)):
-                raise bad("not finite")
-            out.append(float(item))
-        return tuple(out)
+        return tuple(_convert(f"{key}[{i}]", item, float, {}) for i, item in enumerate(value))
     raise TypeError(f"unsupported config type {tp} for {key}")  # pragma: no cover
 
 
