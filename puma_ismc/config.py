@@ -21,10 +21,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from puma_ismc import paper_model as pm
-
-
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message names the key and what is allowed."""
+from puma_ismc.exceptions import ConfigError
 
 
 def _nonneg(**kw: Any) -> Any:

@@ -77,6 +77,8 @@ from foxglove.messages import (
 from puma_ismc import scene
 from puma_ismc.config import to_dict
 from puma_ismc.episode import STATE_SPEC, ArraysByName, Recording, prepare_plant
+from puma_ismc.exceptions import LogError
+from puma_ismc.resources import asset_path
 
 #: Bumped when the channel layout changes incompatibly.
 FORMAT_VERSION = "1"
@@ -92,8 +94,7 @@ META_EPISODE = "puma_ismc.episode"
 META_VERSIONS = "puma_ismc.versions"
 META_ERROR = "puma_ismc.error"
 LOGGER_NAME = "puma_ismc"
-REPO_ROOT = Path(__file__).resolve().parent.parent
-LAYOUT_PATH = REPO_ROOT / "assets" / "foxglove_layout.json"
+LAYOUT_PATH = asset_path("foxglove_layout.json")
 
 _VEC = {"type": "array", "items": {"type": "number"}}
 _BOOLS = {"type": "array", "items": {"type": "boolean"}}
@@ -143,10 +144,6 @@ JSON_SCHEMAS: dict[str, dict] = {
 }
 #: Fields (= array names) of each JSON channel, in message order.
 _JSON_FIELDS = {topic: list(s["properties"]) for topic, s in JSON_SCHEMAS.items()}
-
-
-class LogError(RuntimeError):
-    """An episode log cannot be written or read; the message names the file and the problem."""
 
 
 # ----------------------------------------------------------------------------- messages

@@ -18,8 +18,10 @@ import mujoco
 import numpy as np
 
 from puma_ismc import paper_model as pm
+from puma_ismc.exceptions import ModelError
+from puma_ismc.resources import asset_path
 
-ASSET_PATH = Path(__file__).resolve().parent.parent / "assets" / "puma560.xml"
+ASSET_PATH = asset_path("puma560.xml")
 WRIST_OPTIONS = ("locked", "free")
 WRIST_JOINTS = ("j4", "j5", "j6")
 SITE = "wrist_center"
@@ -27,10 +29,6 @@ BASE = "base"
 
 #: Bounds of issue #2 for the locked model against the closed form.
 BOUNDS = {"M_rel": 1e-3, "G_Nm": 0.01, "Cqd_Nm": 0.03, "pos_m": 1e-9, "jac": 1e-9}
-
-
-class ModelError(RuntimeError):
-    """The MJCF file is missing or MuJoCo cannot compile it."""
 
 
 def lock_wrist(spec: mujoco.MjSpec) -> None:

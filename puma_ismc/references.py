@@ -12,6 +12,7 @@ from typing import Literal
 import numpy as np
 
 from puma_ismc import paper_model as pm
+from puma_ismc.exceptions import IKError
 
 Space = Literal["joint", "task"]
 
@@ -80,10 +81,6 @@ class Circle:
 
 
 Reference = ConstantJoint | SinusoidJoint | Circle
-
-
-class IKError(RuntimeError):
-    """The numerical inverse kinematics did not converge (target out of reach or singular)."""
 
 
 def inverse_kinematics(

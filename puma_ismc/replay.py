@@ -55,6 +55,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports the deprecated zmq.even
 
 from puma_ismc import scene as sc
 from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
+from puma_ismc.exceptions import ReplayError
 from puma_ismc.logs import LogError, LoggedEpisode, read_episode
 
 #: Animation frame rate cap, frames/s (long, dense animations stall the viewer).
@@ -64,10 +65,6 @@ DEFAULT_PORT = 7000
 ROOT = "puma"  #: Meshcat path of the replay: /meshcat/puma/{bodies,world,paths}
 REFERENCE_COLOR = 0x1AB233
 ACTUAL_COLOR = 0xE63333
-
-
-class ReplayError(RuntimeError):
-    """The replay cannot be built or served; the message says why."""
 
 
 # ----------------------------------------------------------------------------- scene
