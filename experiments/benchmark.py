@@ -29,12 +29,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from puma_ismc.batch import run_batch
 from puma_ismc.config import EpisodeConfig
 from puma_ismc.disturbances import build_plant
-from puma_ismc.episode import prepare_plant, run_episode
+from puma_ismc.episode import prepare_plant, run_batch, run_episode
 from puma_ismc.logs import write_mcap
-from puma_ismc.paper_sim import simulate
 from puma_ismc.provenance import versions
 from puma_ismc.sweep import draws, episode_for
 
@@ -86,10 +84,15 @@ def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
 
     timed("c", "harness episode + MCAP", with_mcap)
     results["c"]["mcap_bytes"] = (tmp / "bench.mcap").stat().st_size
-    timed("d", "closed form + RK4 in numpy", lambda: simulate(cfg), reps=max(1, min(3, repeats)))
+    timed(
+        "d",
+        "closed form + RK4 in numpy",
+        lambda: run_episode(cfg, engine="closed_form"),
+        reps=max(1, min(3, repeats)),
+    )
 
     # the robustness study's draws: SeedSequence seeds, payload, mass scale, load size and time
-    mc = [episode_for(cfg, "ismc/sat", d) for d in draws(episodes, root_seed=2026)]
+    mc = [episode_for(cfg, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
     timed(
         "serial",
         f"{episodes} episodes, run_episode one by one",

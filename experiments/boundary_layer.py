@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from experiments.common import CONFIG_DIR, default_out, json_safe
-from puma_ismc.batch import run_batch
-from puma_ismc.config import ConfigError, load_experiment, with_controller
+from puma_ismc.config import ConfigError, load_experiment, resolve_controllers
+from puma_ismc.episode import run_batch
 from puma_ismc.metrics import compute, largest
 from puma_ismc.report import ZERO_ERROR, markdown_table, text_table
 
@@ -42,22 +42,22 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--phi values must be finite and > 0, got {bad}")
     name = "joint_space" if args.space == "joint" else "task_space"
     try:
-        base = load_experiment(CONFIG_DIR / f"{name}.toml").episodes()[0]
+        exp = load_experiment(CONFIG_DIR / f"{name}.toml")
+        base = exp.episodes()[0]
+        (_, sat), (_, sign) = resolve_controllers(
+            ("ismc/sat", "ismc/sign"), exp.controller, exp.space
+        )
     except ConfigError as exc:  # pragma: no cover - the shipped configs are tested
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     cfgs = [
         dataclasses.replace(
             base,
             name=f"phi-{phi:g}",
-            controller=dataclasses.replace(with_controller(base.controller, "ismc/sat"), phi=phi),
+            controller=dataclasses.replace(sat, params={**sat.params, "phi": phi}),
         )
         for phi in args.phi
     ]
-    cfgs.append(
-        dataclasses.replace(
-            base, name="sign", controller=with_controller(base.controller, "ismc/sign")
-        )
-    )
+    cfgs.append(dataclasses.replace(base, name="sign", controller=sign))
     recs = run_batch(cfgs)
     scale, unit = 1e3, ("mm" if args.space == "task" else "mrad")
     header = [
@@ -71,11 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     rows, data = [], {}
     for rec in recs:
         m = compute(rec)
-        pre = largest(np.abs(m["pre_load"]["mean"]))
-        post = largest(np.abs(m["post_load"]["mean"]))
+        pre, post = m["steady_pre_load"], m["steady_post_load"]
         ok = pre <= ZERO_ERROR[args.space] and post <= ZERO_ERROR[args.space]
         rows.append([
-            "sgn(s)" if rec.name == "sign" else f"sat(s/{rec.config.controller.phi:g})",
+            "sgn(s)" if rec.name == "sign" else f"sat(s/{rec.config.controller.params['phi']:g})",
             f"{pre * scale:.3g} {unit}", f"{post * scale:.3g} {unit}",
             _fmt(largest(m["overshoot_pct"])), f"{largest(m['chattering_Nm']):.3g}",
             "yes" if ok else "no",

@@ -27,15 +27,15 @@ INTEGRATORS = ("Euler", "implicitfast", "RK4")
 TIMESTEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4)
 
 
-def paper_episode(integrator: str, h: float, controller: str = "ismc") -> EpisodeConfig:
+def paper_episode(integrator: str, h: float, controller: str = "ismc/sat") -> EpisodeConfig:
     return EpisodeConfig(
-        controller=ControllerConfig(kind=controller),
+        controller=ControllerConfig(controller),
         noise=NoiseConfig(enabled=False),
         physics=PhysicsConfig(timestep=h, integrator=integrator),
     )
 
 
-def halving_error(integrator: str, h: float, controller: str = "ismc") -> tuple[float, float]:
+def halving_error(integrator: str, h: float, controller: str = "ismc/sat") -> tuple[float, float]:
     """(max |q_h − q_{h/2}| in rad, wall time of the h run in s)."""
     plant = build_plant()
     t0 = time.perf_counter()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import sys
 import time
@@ -27,10 +28,11 @@ import numpy as np  # noqa: E402
 
 from experiments.common import CONFIG_DIR, default_out, json_safe  # noqa: E402
 from puma_ismc.config import (  # noqa: E402
-    CONTROLLER_CHOICES,
     ConfigError,
+    ControllerTables,
     EpisodeConfig,
     load_experiment,
+    resolve_controllers,
     to_dict,
 )
 from puma_ismc.episode import run_episode, validate  # noqa: E402
@@ -47,8 +49,10 @@ class RobustnessConfig:
     draws: int = field(default=200, metadata={"min": 1})
     seed: int = field(default=2026, metadata={"min": 0})
     controllers: tuple[str, ...] = field(
-        default=("pd_gravity", "ismc/sat", "ismc/sign"), metadata={"items": CONTROLLER_CHOICES}
+        default=("pd_gravity", "ismc/sat", "ismc/sign"), metadata={"strings": True}
     )
+    #: parameters per controller, as in the experiments: [controller.ismc], [controller.params]
+    controller: ControllerTables = field(default_factory=ControllerTables)
     chunk_size: int = field(default=50, metadata={"min": 1})
     worst: int = field(default=2, metadata={"min": 0})  #: MCAP logs of the worst per controller
     success_error: float = field(default=2e-3, metadata={"gt": 0.0})  #: rad, steady error bound
@@ -57,7 +61,12 @@ class RobustnessConfig:
 
     def episodes(self) -> list[EpisodeConfig]:
         ds = draws(self.draws, self.seed, self.ranges)
-        return [episode_for(self.episode, c, d) for c in self.controllers for d in ds]
+        ctrls = resolve_controllers(self.controllers, self.controller, self.episode.space)
+        return [
+            episode_for(dataclasses.replace(self.episode, controller=c), slug, d)
+            for slug, c in ctrls
+            for d in ds
+        ]
 
 
 def _success(r: dict, bound: float) -> bool:
@@ -103,6 +112,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--scheduler", default="local", help="'local' (this process) or tcp://HOST:PORT (Dask)"
     )
+    ap.add_argument(
+        "--controller",
+        dest="controllers",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="add a controller (registered name or module:Class; repeatable)",
+    )
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -113,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"--episodes = {args.episodes}: must be ≥ 1")
             overrides.append(f"draws={args.episodes}")
         cfg = load_experiment(args.config, overrides, cls=RobustnessConfig)
+        if args.controllers:
+            cfg = dataclasses.replace(cfg, controllers=(*cfg.controllers, *args.controllers))
         cfg.ranges.check()
         if not (args.scheduler == "local" or args.scheduler.startswith("tcp://")):
             raise ConfigError(f"--scheduler {args.scheduler!r}: must be 'local' or tcp://HOST:PORT")

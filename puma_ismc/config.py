@@ -20,6 +20,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+import numpy as np
+
 from puma_ismc import paper_model as pm
 from puma_ismc.exceptions import ConfigError
 
@@ -38,24 +40,108 @@ def _vec3(default: tuple[float, float, float], **meta: Any) -> Any:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Controller choice and gains (diagonal gains as scalars, the same on every axis).
+    """The controller of one episode and its parameters.
 
-    ``kind`` and ``switching`` are set per episode by an experiment's ``controllers`` list.
+    ``name`` is a registered controller, ``name/variant`` for one with variants (``ismc/sat``;
+    ``python -m puma_ismc.controllers`` lists them), or a user's class by import path,
+    ``module:Class`` or ``path/to/file.py:Class``. ``params`` are its parameters: a built-in's
+    are validated against its parameter class and completed with its defaults when the episode
+    is planned; a user's class is built as ``Class(**params)``.
     """
 
-    kind: Literal["pd_gravity", "ismc", "computed_torque"] = "ismc"
-    switching: Literal["sign", "sat", "tanh"] = "sat"  #: replaces sgn in |s|^α sgn(s)
-    phi: float = _pos(default=5.0)  #: boundary layer of sat/tanh (paper: sat(s/5))
-    Kp: float = _nonneg(default=500.0)  #: PD+G proportional gain, N·m/rad (task: N/m)
-    Kd: float = _pos(default=100.0)  #: PD+G derivative gain, N·m·s/rad (task: N·s/m)
-    gravity_at: Literal["measured", "reference"] = "measured"  #: Ĝ(q) or Ĝ(q_d) in PD+G
-    K0: float = _nonneg(default=60.0)
-    K1: float = _nonneg(default=50.0)
-    K2: float = _nonneg(default=200.0)
-    K: float = _pos(default=5.0)  #: s = ė + K e, 1/s
-    alpha: float = field(default=0.5, metadata={"min": 0.0, "max": 1.0})
-    ct_Kp: float = _nonneg(default=400.0)  #: computed torque: ë + Kd ė + Kp e = 0, 1/s²
-    ct_Kd: float = _pos(default=40.0)  #: 1/s (default ωn = 20 rad/s, ζ = 1)
+    name: str = "ismc/sat"
+    params: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_data(cls, data: Any, prefix: str) -> ControllerConfig:
+        _table(data, prefix)
+        unknown = sorted(set(data) - {"name", "params"})
+        if unknown:
+            raise ConfigError(
+                f"unknown key {prefix}{unknown[0]}; allowed keys in {prefix.rstrip('.')}: "
+                "name, params"
+            )
+        name = data.get("name", cls.name)
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"{prefix}name = {name!r}: must be a controller name (a string)")
+        params = data.get("params", {})
+        _table(params, f"{prefix}params.")
+        return cls(name, dict(params))
+
+
+@dataclass(frozen=True)
+class ControllerTables:
+    """An experiment's controller parameters, one table per controller:
+    ``[controller.<name>]`` for a built-in (``[controller.ismc] K0 = 60``; every key optional,
+    defaults from the controller's module) and ``[controller.params]`` for the users'
+    controllers given by import path (passed as ``Class(**params)``, empty by default)."""
+
+    tables: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_data(cls, data: Any, prefix: str) -> ControllerTables:
+        from puma_ismc.controllers import registered
+
+        _table(data, prefix)
+        reg = registered()
+        for key, value in data.items():
+            if key in ("name", "kind", "switching"):
+                raise ConfigError(
+                    f"{prefix}{key} is set per episode by the experiment's `controllers` list; "
+                    "change that instead, e.g. --set \"controllers=['ismc/sign']\""
+                )
+            if key != "params" and key not in reg:
+                owners = [
+                    n for n, e in reg.items()
+                    if key in {f.name for f in dataclasses.fields(e.params)}
+                ]  # fmt: skip
+                hint = (
+                    f"; {key} is a parameter of {', '.join(owners)}: set it in "
+                    f"[{prefix}{owners[0]}], e.g. --set {prefix}{owners[0]}.{key}=…"
+                    if owners
+                    else ""
+                )
+                raise ConfigError(
+                    f"unknown table {prefix}{key}; allowed: {prefix}params (users' controllers) "
+                    f"and one per registered controller: {', '.join(sorted(reg))}{hint}"
+                )
+            _table(value, f"{prefix}{key}.")
+            if key != "params":  # typed validation now; space defaults are added per episode
+                from_dict(reg[key].params, value, f"{prefix}{key}.")
+        return cls({k: dict(v) for k, v in data.items()})
+
+    def to_data(self) -> dict:
+        return {k: dict(v) for k, v in self.tables.items()}
+
+    def table_for(self, spec: Any) -> tuple[dict, str]:
+        """The table of a resolved controller and its dotted key (for error messages)."""
+        key = spec.entry.name if spec.builtin else "params"
+        return dict(self.tables.get(key, {})), f"controller.{key}"
+
+
+def resolve_controllers(
+    names: tuple[str, ...], tables: ControllerTables, space: str
+) -> list[tuple[str, ControllerConfig]]:
+    """(slug, ControllerConfig with complete parameters) of each controller name; raises
+    ConfigError for a name that does not resolve, bad parameters or an unsupported space."""
+    from puma_ismc.controllers import resolve
+
+    out = []
+    for name in names:
+        spec = resolve(name)
+        if not spec.supports(space):
+            raise ConfigError(
+                f"controllers: {name} is {'/'.join(spec.entry.spaces)}-space only, "
+                f"but space = {space!r}"
+            )
+        table, key = tables.table_for(spec)
+        out.append((spec.slug, ControllerConfig(name, spec.params(space, table, key))))
+    return out
+
+
+def _table(data: Any, prefix: str) -> None:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'} must be a table, got {data!r}")
 
 
 @dataclass(frozen=True)
@@ -133,57 +219,49 @@ class EpisodeConfig:
     initial: InitialConfig = field(default_factory=InitialConfig)
 
 
-def parse_controller(name: str) -> tuple[str, str | None]:
-    """``"ismc/sat"`` → ("ismc", "sat"); ``"pd_gravity"`` → ("pd_gravity", None)."""
-    kind, _, switching = name.partition("/")
-    return kind, switching or None
-
-
-def controller_name(c: ControllerConfig) -> str:
-    """The inverse of :func:`parse_controller`: "ismc/<switching>" or the kind."""
-    return f"ismc/{c.switching}" if c.kind == "ismc" else c.kind
-
-
-def with_controller(c: ControllerConfig, name: str) -> ControllerConfig:
-    """``c`` with the kind (and switching function) of ``name``."""
-    kind, switching = parse_controller(name)
-    return dataclasses.replace(c, kind=kind, **({"switching": switching} if switching else {}))
-
-
-CONTROLLER_CHOICES = (
-    "pd_gravity",
-    "ismc/sat",
-    "ismc/sign",
-    "ismc/tanh",
-    "computed_torque",
-)
 REFERENCE_CHOICES = ("constant", "sinusoid", "circle")
 
 
 @dataclass(frozen=True)
 class ExperimentConfig(EpisodeConfig):
     """An experiment: one episode per (reference, controller) pair, all with the same seed
-    (common random numbers: every controller sees the same noise)."""
+    (common random numbers: every controller sees the same noise).
 
+    ``controllers`` names built-ins (``ismc/sat``) or users' classes (``module:Class``); their
+    parameters come from ``[controller.<name>]`` and ``[controller.params]`` tables.
+    """
+
+    controller: ControllerTables = field(default_factory=ControllerTables)  # type: ignore[assignment]
     controllers: tuple[str, ...] = field(
-        default=("pd_gravity", "ismc/sat"), metadata={"items": CONTROLLER_CHOICES}
+        default=("pd_gravity", "ismc/sat"), metadata={"strings": True}
     )
     references: tuple[str, ...] = field(
         default=("constant",), metadata={"items": REFERENCE_CHOICES}
     )
 
     def episodes(self) -> list[EpisodeConfig]:
+        """Every episode, with each controller's complete parameters; raises ConfigError for a
+        controller that cannot be resolved, bad parameters or two episodes of the same name."""
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(EpisodeConfig)}
-        out = []
+        out: list[EpisodeConfig] = []
         for ref in self.references:
-            for ctrl in self.controllers:
-                kind, _, sw = ctrl.partition("/")
-                c = dataclasses.replace(
-                    self.controller, kind=kind, **({"switching": sw} if sw else {})
+            for slug, controller in resolve_controllers(
+                self.controllers, self.controller, self.space
+            ):
+                ep = EpisodeConfig(
+                    **{
+                        **base,
+                        "name": f"{ref}-{slug}",
+                        "controller": controller,
+                        "reference": dataclasses.replace(self.reference, kind=ref),
+                    }
                 )
-                r = dataclasses.replace(self.reference, kind=ref)
-                name = f"{ref}-{ctrl.replace('/', '_')}"
-                out.append(EpisodeConfig(**{**base, "name": name, "controller": c, "reference": r}))
+                if any(e.name == ep.name for e in out):
+                    raise ConfigError(
+                        f"controllers: two controllers give the episode name {ep.name!r}; "
+                        "rename one of the classes"
+                    )
+                out.append(ep)
         return out
 
 
@@ -215,6 +293,8 @@ def _allowed(tp: Any, meta: dict) -> str:
     if origin is tuple:
         if "items" in meta:
             return "a list of " + ", ".join(repr(a) for a in meta["items"])
+        if meta.get("strings"):
+            return "a non-empty list of distinct names"
         return f"a list of {meta.get('len', 'some')} finite numbers"
     return str(tp)
 
@@ -266,6 +346,12 @@ def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
             if len(set(value)) != len(value):
                 raise bad("an entry appears twice")
             return tuple(value)
+        if meta.get("strings"):
+            if not value or not all(isinstance(v, str) and v for v in value):
+                raise bad()
+            if len(set(value)) != len(value):
+                raise bad("an entry appears twice")
+            return tuple(value)
         if "len" in meta and len(value) != meta["len"]:
             raise bad(f"got {len(value)} values")
         return tuple(_convert(f"{key}[{i}]", item, float, {}) for i, item in enumerate(value))
@@ -287,7 +373,9 @@ def from_dict(cls: type, data: dict, prefix: str = "") -> Any:
     kwargs = {}
     for name, value in data.items():
         tp = hints[name]
-        if dataclasses.is_dataclass(tp):
+        if hasattr(tp, "from_data"):  # a section that validates itself (controller tables)
+            kwargs[name] = tp.from_data(value, f"{prefix}{name}.")
+        elif dataclasses.is_dataclass(tp):
             kwargs[name] = from_dict(tp, value, f"{prefix}{name}.")
         else:
             kwargs[name] = _convert(f"{prefix}{name}", value, tp, dict(fields[name].metadata))
@@ -298,13 +386,19 @@ def to_dict(cfg: Any) -> dict:
     """The config as plain TOML/JSON-friendly data (tuples become lists)."""
 
     def conv(v: Any) -> Any:
-        if isinstance(v, tuple):
+        if hasattr(v, "to_data"):
+            return conv(v.to_data())
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return {f.name: conv(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple | list):
             return [conv(x) for x in v]
         if isinstance(v, dict):
             return {k: conv(x) for k, x in v.items()}
+        if isinstance(v, np.ndarray | np.generic):
+            return v.tolist()
         return v
 
-    return conv(dataclasses.asdict(cfg))
+    return conv(cfg)
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -348,7 +442,7 @@ def load_toml(path: str | Path) -> dict:
 
 
 #: Keys an experiment sets per episode from its ``controllers`` and ``references`` lists.
-EXPERIMENT_SET_KEYS = {"controller": ("kind", "switching"), "reference": ("kind",)}
+EXPERIMENT_SET_KEYS = {"reference": ("kind",)}
 
 
 def load_experiment(
@@ -360,14 +454,9 @@ def load_experiment(
         for section, keys in EXPERIMENT_SET_KEYS.items():
             for key in keys:
                 if key in data.get(section, {}):
-                    lst, eg = (
-                        ("controllers", "ismc/sign")
-                        if section == "controller"
-                        else ("references", "sinusoid")
-                    )
                     raise ConfigError(
-                        f"{section}.{key} is set per episode by the experiment's `{lst}` list; "
-                        f"change that instead, e.g. --set \"{lst}=['{eg}']\""
+                        f"{section}.{key} is set per episode by the experiment's `references` "
+                        "list; change that instead, e.g. --set \"references=['sinusoid']\""
                     )
     return from_dict(cls, data)
 
@@ -402,3 +491,14 @@ def to_toml(cfg: Any) -> str:
             for key in keys:
                 data[section].pop(key)
     return "\n".join(table(data, "")) + "\n"
+
+
+def with_overrides(cfg: EpisodeConfig, **sections) -> EpisodeConfig:
+    """``cfg`` with some sections' fields replaced.
+
+    Example: ``with_overrides(cfg, noise={"enabled": False})``."""
+    changes = {}
+    for name, value in sections.items():
+        cur = getattr(cfg, name)
+        changes[name] = dataclasses.replace(cur, **value) if isinstance(value, dict) else value
+    return dataclasses.replace(cfg, **changes)

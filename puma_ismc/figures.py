@@ -14,33 +14,29 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from puma_ismc import paper_model as pm  # noqa: E402
-from puma_ismc.config import controller_name  # noqa: E402
+from puma_ismc.controllers import resolve  # noqa: E402
 from puma_ismc.episode import Recording  # noqa: E402
+from puma_ismc.exceptions import ConfigError  # noqa: E402
 from puma_ismc.metrics import true_error  # noqa: E402
-
-STYLES = {
-    "pd_gravity": dict(color="tab:blue", ls="-"),
-    "ismc/sat": dict(color="tab:red", ls="-"),
-    "ismc/sign": dict(color="tab:green", ls="--"),
-    "ismc/tanh": dict(color="tab:orange", ls="-."),
-    "computed_torque": dict(color="tab:purple", ls=":"),
-}
-LABELS = {
-    "pd_gravity": "PD + gravity",
-    "ismc/sat": "ISMC, sat(s/φ)",
-    "ismc/sign": "ISMC, sgn(s)",
-    "ismc/tanh": "ISMC, tanh(s/φ)",
-    "computed_torque": "computed torque",
-}
-
-
-def controller_id(rec: Recording) -> str:
-    return controller_name(rec.config.controller)
 
 
 def _style(rec: Recording) -> dict:
-    cid = controller_id(rec)
-    return {**STYLES.get(cid, {}), "label": LABELS.get(cid, cid), "lw": 1.2}
+    """The controller's registered label and line style (a user's: its class name, a colour
+    that depends on its name)."""
+    spec = resolve_for(rec)
+    return {**spec.style, "label": spec.label, "lw": 1.2}
+
+
+def resolve_for(rec: Recording):
+    """The :class:`~puma_ismc.controllers.ControllerSpec` of a recording's controller."""
+    from puma_ismc.controllers.registry import ControllerSpec
+
+    name = rec.config.controller.name
+    try:
+        return resolve(name)
+    except ConfigError:  # e.g. an instance given to run_episode: what its recording says
+        info = rec.meta.get("controller", {})
+        return ControllerSpec(name, object, info.get("label", name), {}, "subject", name)
 
 
 def _load_line(ax, rec: Recording) -> None:
@@ -126,7 +122,7 @@ def integral(recs: list[Recording], path: Path, title: str) -> Path:
     Plotted is −τ0, the torque the integral term supplies (the law subtracts τ0), against
     G(q) + τ_l; in task space both sides are mapped to joint torques, −Jᵀ f0 vs G + τ_l.
     """
-    ismc = [r for r in recs if r.config.controller.kind == "ismc"]
+    ismc = [r for r in recs if "tau0" in r.signals]
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     if not ismc:
         plt.close(fig)
@@ -136,9 +132,9 @@ def integral(recs: list[Recording], path: Path, title: str) -> Path:
     for i, ax in enumerate(axes):
         ax.plot(ref.t, target[:, i], color="k", lw=2.2, alpha=0.35, label="G(q) + τ_l")
         for r in ismc:
-            comp = -r.tau0
+            comp = -r.signals["tau0"]
             if r.config.space == "task":
-                comp = -np.einsum("nji,nj->ni", pm.jacobian(r.q[:, :3]), r.tau0)
+                comp = -np.einsum("nji,nj->ni", pm.jacobian(r.q[:, :3]), r.signals["tau0"])
             ax.plot(r.t, comp[:, i], **_style(r))
         _load_line(ax, ref)
         ax.set_ylabel(f"joint {i + 1} (N·m)")

@@ -37,10 +37,9 @@ def largest(values) -> float:
 
 
 def true_error(rec: Recording) -> np.ndarray:
-    """q − q_d (rad) in joint space, x − x_d (m) in task space; shape (n, 3)."""
-    if rec.config.space == "task":
-        return rec.x - rec.x_ref
-    return rec.q[:, :3] - rec.q_ref[:, :3]
+    """q − q_d (rad) in joint space, x − x_d (m, eq. 25 frame) in task space; shape (n, 3).
+    The harness records it (``e``); the controller's own measured error is ``e_meas``."""
+    return rec.e
 
 
 def _scale(rec: Recording, e0: np.ndarray) -> np.ndarray:
@@ -135,9 +134,9 @@ def compute(rec: Recording) -> dict:
             else [0.0] * rec.tau.shape[1]
         ),
     }
-    if cfg.controller.kind == "ismc" and len(t) > 1:
+    if "tau0" in rec.signals and len(t) > 1:  # an integral state that the law subtracts
         sel = t >= t[-1] - 0.5
-        comp = -rec.tau0[sel].mean(axis=0)
+        comp = -rec.signals["tau0"][sel].mean(axis=0)
         need = static_torque(rec)
         if cfg.space == "task":
             J = pm.jacobian(rec.q[sel, :3].mean(axis=0))
@@ -148,12 +147,25 @@ def compute(rec: Recording) -> dict:
             "abs_error": np.abs(comp - need).tolist(),
             "unit": "N" if cfg.space == "task" else "N·m",
         }
-    if cfg.controller.kind == "pd_gravity" and applied:
-        out["pd_offset_predicted"] = predicted_pd_offset(rec).tolist()
+    moving = cfg.reference.kind != "constant"
+    out["moving_reference"] = moving
+    out["steady_pre_load"] = steady_error(out["pre_load"], moving)
+    out["steady_post_load"] = steady_error(out["post_load"], moving)
+    params = rec.meta.get("controller", {}).get("params", {})
+    if rec.meta.get("controller", {}).get("role") == "baseline" and "Kp" in params and applied:
+        out["pd_offset_predicted"] = predicted_pd_offset(rec, params["Kp"]).tolist()
     return out
 
 
-def predicted_pd_offset(rec: Recording, window: float = 1.0) -> np.ndarray:
+def steady_error(window: dict, moving: bool) -> float:
+    """The steady-state error of a window (``pre_load`` or ``post_load`` of :func:`compute`):
+    the largest |signed mean| over the axes on a constant reference (a steady offset), the
+    largest RMS on a moving one (a 1 s mean of an oscillating error depends on its phase).
+    NaN if the window is empty. Every study uses this one definition."""
+    return largest(np.abs(window["rms" if moving else "mean"]).tolist())
+
+
+def predicted_pd_offset(rec: Recording, Kp: float, window: float = 1.0) -> np.ndarray:
     """The steady error of PD plus gravity under a constant load, with Ĝ = G (eq. 9 plus τ_l).
 
     Joint space: Kp e = −τ_l ⇒ e = −τ_l/Kp (rad). Task space: Jᵀ Kp e = −τ_l ⇒
@@ -161,7 +173,6 @@ def predicted_pd_offset(rec: Recording, window: float = 1.0) -> np.ndarray:
     a moving reference J changes along the path. Tracking lag adds to the measured offset.
     """
     tau_l = np.asarray(rec.config.load.torque, float)
-    Kp = rec.config.controller.Kp
     if rec.config.space == "task":
         sel = rec.t >= rec.t[-1] - window
         Jt = np.swapaxes(pm.jacobian(rec.q[sel, :3]), -1, -2)

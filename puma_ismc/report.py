@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
 from puma_ismc.episode import Recording
-from puma_ismc.figures import LABELS, controller_id
 from puma_ismc.metrics import largest
 
 OVERSHOOT_PCT = 1.0
@@ -39,14 +39,46 @@ PD_OFFSET_REL = 0.10
 TAU0_REL = 0.05
 
 
+class ClaimId(str, Enum):
+    """The paper's claims; reports and code refer to a claim by its id, never by its text."""
+
+    COMPLETES = "completes"
+    NO_OVERSHOOT = "no_overshoot"
+    SETTLING_TIME = "settling_time"
+    ZERO_ERROR_NO_LOAD = "zero_error_no_load"
+    ZERO_ERROR_LOAD = "zero_error_load"
+    PD_OFFSET = "pd_offset"
+    TAU0_GRAVITY_LOAD = "tau0_gravity_load"
+
+    @property
+    def text(self) -> str:
+        return CLAIM_TEXT[self]
+
+
+CLAIM_TEXT = {
+    ClaimId.COMPLETES: "episode completes",
+    ClaimId.NO_OVERSHOOT: "no overshoot",
+    ClaimId.SETTLING_TIME: "settles in < 0.5 s",
+    ClaimId.ZERO_ERROR_NO_LOAD: "zero steady-state error without load",
+    ClaimId.ZERO_ERROR_LOAD: "zero steady-state error under load",
+    ClaimId.PD_OFFSET: "PD plus gravity keeps an offset under load",
+    ClaimId.TAU0_GRAVITY_LOAD: "τ0 converges to G + τ_l",
+}
+
+
 @dataclass(frozen=True)
 class Claim:
-    claim: str
+    id: ClaimId
     episode: str
     controller: str
     measured: str
     threshold: str
     verdict: str  #: "holds", "fails" or "n/a"
+
+    @property
+    def claim(self) -> str:
+        """The claim's text, for tables."""
+        return self.id.text
 
 
 def _fmt(v: float, unit: str = "") -> str:
@@ -61,73 +93,66 @@ def _verdict(ok: bool | None) -> str:
     return "n/a" if ok is None else ("holds" if ok else "fails")
 
 
-def _steady(window: dict, moving: bool) -> tuple[float, str]:
-    """The steady error of a window: |mean| on a constant reference, RMS on a moving one (a
-    1 s mean of an oscillating error depends on the phase)."""
-    key, label = ("rms", "RMS e") if moving else ("mean", "|mean e|")
-    return largest(np.abs(window[key]).tolist()), label
-
-
 def claims_for(rec: Recording, m: dict) -> list[Claim]:
     """The paper's claims that apply to one episode, with measured values and verdicts.
 
     A claim whose measurement is undefined (no time before the load, an episode that starts on
     its path) is "n/a", never "fails".
     """
-    cid = controller_id(rec)
     cfg = rec.config
-    label = LABELS.get(cid, cid)
+    info = rec.meta.get("controller", {})
+    label, role = info.get("label", cfg.controller.name), info.get("role", "subject")
     unit = m["unit"]
     out: list[Claim] = []
 
-    def claim(name: str, measured: str, threshold: str, ok: bool | None) -> None:
-        out.append(Claim(name, rec.name, label, measured, threshold, _verdict(ok)))
+    def claim(cid: ClaimId, measured: str, threshold: str, ok: bool | None) -> None:
+        out.append(Claim(cid, rec.name, label, measured, threshold, _verdict(ok)))
 
     if m["status"] != "ok":
-        claim("episode completes", m["message"], "no divergence", False)
+        claim(ClaimId.COMPLETES, m["message"], "no divergence, finite torques", False)
         return out
-    if cid == "computed_torque":
+    if role == "reference":
         return out  # a model-based reference point, not a subject of the paper's claims
 
     on_path = m.get("starts_on_reference", False)
     ov = largest(m["overshoot_pct"])
     claim(
-        "no overshoot",
+        ClaimId.NO_OVERSHOOT,
         "starts on the path" if on_path or math.isnan(ov) else f"{ov:.2f} % of the step",
         f"≤ {OVERSHOOT_PCT} %",
         None if on_path or math.isnan(ov) else ov <= OVERSHOOT_PCT,
     )
     st5, st2 = largest(m["settling_5pct_s"]), largest(m["settling_2pct_s"])
     claim(
-        "settles in < 0.5 s",
+        ClaimId.SETTLING_TIME,
         "starts on the path" if on_path else f"5 %: {_fmt(st5, 's')}, 2 %: {_fmt(st2, 's')}",
         f"5 % band < {SETTLING_S} s",
         None if on_path or math.isnan(st5) else st5 < SETTLING_S,
     )
-    moving = cfg.reference.kind != "constant"
+    what = "RMS e" if m["moving_reference"] else "|mean e|"
     zero = ZERO_ERROR[cfg.space]
-    pre, what = _steady(m["pre_load"], moving)
+    pre = m["steady_pre_load"]
     claim(
-        "zero steady-state error without load",
+        ClaimId.ZERO_ERROR_NO_LOAD,
         f"{what} = {_fmt(pre, unit)}",
         f"≤ {zero:g} {unit}",
         None if math.isnan(pre) else pre <= zero,
     )
     if m.get("load_applied", cfg.load.enabled):
-        post_err, what = _steady(m["post_load"], moving)
-        if cfg.controller.kind == "ismc":
+        post_err = m["steady_post_load"]
+        if role == "subject":
             claim(
-                "zero steady-state error under load",
+                ClaimId.ZERO_ERROR_LOAD,
                 f"{what} = {_fmt(post_err, unit)}",
                 f"≤ {zero:g} {unit}",
                 None if math.isnan(post_err) else post_err <= zero,
             )
-        if cfg.controller.kind == "pd_gravity":
+        if "pd_offset_predicted" in m:
             post = np.asarray(m["post_load"]["mean"])
             pred = np.asarray(m["pd_offset_predicted"])
             rel = float(np.abs(post - pred).max() / np.abs(pred).max())
             claim(
-                "PD plus gravity keeps an offset under load",
+                ClaimId.PD_OFFSET,
                 f"offset {np.array2string(post, precision=4)} vs −τ_l/Kp "
                 f"{np.array2string(pred, precision=4)} {unit} ({rel * 100:.1f} % off)",
                 f"within {PD_OFFSET_REL * 100:.0f} % of −τ_l/Kp",
@@ -139,7 +164,7 @@ def claims_for(rec: Recording, m: dict) -> list[Claim]:
         err = float(np.max(it["abs_error"]))
         tol = TAU0_REL * float(np.abs(target).max())
         claim(
-            "τ0 converges to G + τ_l",
+            ClaimId.TAU0_GRAVITY_LOAD,
             f"max |−τ0 − target| = {err:.3g} {it['unit']}",
             f"≤ {tol:.2g} {it['unit']} (5 %)",
             err <= tol,

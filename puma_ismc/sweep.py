@@ -1,7 +1,7 @@
 """Monte-Carlo sweeps: sample episodes, run them in chunks here or on a Dask cluster.
 
 Per-episode seeds come from ``numpy.random.SeedSequence(root).spawn``, and every chunk runs
-through :func:`puma_ismc.batch.run_batch`, whose results equal ``run_episode``'s bit for bit.
+through :func:`puma_ismc.episode.run_batch`, whose results equal ``run_episode``'s bit for bit.
 So an episode's numbers do not depend on the chunk it landed in or the machine that ran it.
 """
 
@@ -13,15 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from puma_ismc.batch import run_batch
-from puma_ismc.config import (
-    ConfigError,
-    EpisodeConfig,
-    LoadConfig,
-    VariationConfig,
-    with_controller,
-)
-from puma_ismc.episode import Recording
+from puma_ismc.config import ConfigError, EpisodeConfig, LoadConfig, VariationConfig
+from puma_ismc.episode import Recording, run_batch
 from puma_ismc.metrics import compute, largest
 
 
@@ -77,13 +70,13 @@ def draws(n: int, root_seed: int, ranges: Ranges = Ranges()) -> list[Draw]:
     return out
 
 
-def episode_for(base: EpisodeConfig, controller: str, draw: Draw) -> EpisodeConfig:
-    """``base`` with the draw's seed, variation and load, and the controller ("ismc/sat", ...)."""
+def episode_for(base: EpisodeConfig, slug: str, draw: Draw) -> EpisodeConfig:
+    """``base`` (with its controller) under the draw's seed, variation and load; the episode is
+    named ``<slug>-<draw index>``."""
     return dataclasses.replace(
         base,
-        name=f"{controller.replace('/', '_')}-{draw.index:05d}",
+        name=f"{slug}-{draw.index:05d}",
         seed=draw.seed,
-        controller=with_controller(base.controller, controller),
         variation=VariationConfig(draw.payload_mass, draw.mass_scale),
         load=LoadConfig(enabled=True, time=draw.load_time, torque=draw.load_torque),
     )
@@ -101,11 +94,9 @@ def row(rec: Recording, m: dict | None = None) -> dict:
     or for the settling time: never settled)."""
     m = m if m is not None else compute(rec)
     c = rec.config
-    post = np.abs(m["post_load"]["mean"])
     return {
         "episode": rec.name,
-        "controller": c.controller.kind
-        + (f"/{c.controller.switching}" if c.controller.kind == "ismc" else ""),
+        "controller": c.controller.name,
         "seed": c.seed,
         "payload_mass": c.variation.payload_mass,
         "mass_scale": c.variation.mass_scale,
@@ -115,7 +106,7 @@ def row(rec: Recording, m: dict | None = None) -> dict:
         "load_3": c.load.torque[2],
         "status": rec.status,
         "steps": len(rec.t),
-        "steady_error": _max(post),
+        "steady_error": _max([m["steady_post_load"]]),
         "settling_5pct_s": _max(m["settling_5pct_s"]),
         "overshoot_pct": _max(m["overshoot_pct"]),
         "load_peak": _max(m["load_peak"]),
@@ -155,7 +146,12 @@ def run_sweep(
                 results[i] = run_chunk(part)
                 bar.update(len(part))
         elif scheduler.startswith("tcp://"):
-            from dask.distributed import Client, as_completed
+            try:
+                from dask.distributed import Client, as_completed
+            except ImportError as exc:
+                raise ConfigError(
+                    f'scheduler = {scheduler!r} needs Dask: pip install "puma-ismc[cluster]"'
+                ) from exc
 
             with Client(scheduler, timeout="30s") as client:
                 futures = {

@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from puma_ismc.batch import run_batch
 from puma_ismc.config import (
     ControllerConfig,
     EpisodeConfig,
@@ -13,9 +12,8 @@ from puma_ismc.config import (
     ReferenceConfig,
     VariationConfig,
 )
-from puma_ismc.episode import ARRAYS, run_episode
+from puma_ismc.episode import ARRAYS, run_batch, run_episode
 
-TASK = dict(Kp=5000.0, Kd=1000.0, K0=600.0, K1=500.0, K2=2000.0)
 
 
 def _mixed():
@@ -25,7 +23,9 @@ def _mixed():
             base,
             name=f"j{i}",
             seed=i,
-            controller=ControllerConfig(K0=55.0 + 5 * i, switching=("sat", "sign", "tanh")[i % 3]),
+            controller=ControllerConfig(
+                "ismc/" + ("sat", "sign", "tanh")[i % 3], {"K0": 55.0 + 5 * i}
+            ),
             variation=VariationConfig(
                 payload_mass=1.5 * (i % 2), mass_scale=(1.0, 0.9, 1.1)[i % 3]
             ),
@@ -40,12 +40,12 @@ def _mixed():
             seed=20 + i,
             space="task",
             reference=ReferenceConfig(kind="circle", radius=0.08 + 0.01 * i),
-            controller=ControllerConfig(kind=kind, **TASK),
+            controller=ControllerConfig(kind),
         )  # fmt: skip
-        for i, kind in enumerate(["ismc", "pd_gravity", "ismc"])
+        for i, kind in enumerate(["ismc/sat", "pd_gravity", "ismc/sign"])
     ]
     cfgs.append(
-        dataclasses.replace(base, name="ct", controller=ControllerConfig(kind="computed_torque"))
+        dataclasses.replace(base, name="ct", controller=ControllerConfig("computed_torque"))
     )
     return cfgs
 
@@ -65,7 +65,7 @@ def test_diverging_episode_stops_alone_with_status(load):
     ok = EpisodeConfig(duration=1.0, seed=1)
     # an absurd integral gain and a huge load: the arm spins up past max_qd
     wild = dataclasses.replace(
-        ok, name="wild", controller=ControllerConfig(K0=0.0, K1=0.0, K2=1e7),
+        ok, name="wild", controller=ControllerConfig("ismc/sat", {"K0": 0.0, "K1": 0.0, "K2": 1e7}),
         load=LoadConfig(time=0.0, torque=(load,) * 3), max_qd=50.0,
     )  # fmt: skip
     a, b = run_batch([ok, wild])

@@ -23,20 +23,27 @@ def test_resolved_config_round_trips_through_toml(tmp_path):
 def test_shipped_configs_load_with_paper_gains(name):
     cfg = load_experiment(CONFIGS / f"{name}.toml")
     scale = 10.0 if name == "task_space" else 1.0
-    assert cfg.controller.Kp == 500.0 * scale and cfg.controller.Kd == 100.0 * scale
-    gains = (cfg.controller.K0, cfg.controller.K1, cfg.controller.K2)
-    assert gains == (60.0 * scale, 50.0 * scale, 200.0 * scale)
-    assert cfg.controller.K == 5.0 and cfg.controller.alpha == 0.5
+    eps = {e.controller.name: e.controller.params for e in cfg.episodes()}
+    pd, ismc = eps["pd_gravity"], eps["ismc/sat"]
+    assert pd["Kp"] == 500.0 * scale and pd["Kd"] == 100.0 * scale
+    assert (ismc["K0"], ismc["K1"], ismc["K2"]) == (60.0 * scale, 50.0 * scale, 200.0 * scale)
+    assert ismc["K"] == 5.0 and ismc["alpha"] == 0.5 and ismc["phi"] == 5.0
     assert cfg.load.torque == (10.0, 10.0, 10.0) and cfg.load.time == 5.0
 
 
 def test_overrides_are_typed():
     cfg = load_experiment(
         CONFIGS / "joint_space.toml",
-        ["controller.K0=80", "noise.enabled=false", "controller.gravity_at=reference", "seed=5"],
+        [
+            "controller.ismc.K0=80",
+            "noise.enabled=false",
+            "controller.pd_gravity.gravity_at=reference",
+            "seed=5",
+        ],
     )
-    assert cfg.controller.K0 == 80.0 and cfg.noise.enabled is False and cfg.seed == 5
-    assert cfg.controller.gravity_at == "reference"  # a bare word is read as a string
+    eps = {e.controller.name: e.controller.params for e in cfg.episodes()}
+    assert eps["ismc/sign"]["K0"] == 80.0 and cfg.noise.enabled is False and cfg.seed == 5
+    assert eps["pd_gravity"]["gravity_at"] == "reference"  # a bare word is read as a string
     assert parse_override("load.torque=[1, 2, 3]") == (["load", "torque"], [1, 2, 3])
 
 
@@ -51,23 +58,27 @@ def test_expand_gives_one_episode_per_reference_and_controller():
 @pytest.mark.parametrize(
     "override, words",
     [
-        ("controller.Kp=-5", ["controller.Kp", "-5", "≥ 0"]),
-        ("controller.alpha=1.5", ["controller.alpha", "[0.0, 1.0]"]),
-        ("controller.alpha=-0.1", ["controller.alpha"]),
-        ("controller.phi=0", ["controller.phi", "> 0"]),
-        ("controller.K0=nan", ["controller.K0", "not finite"]),
+        ("controller.pd_gravity.Kp=-5", ["controller.pd_gravity.Kp", "-5", "≥ 0"]),
+        ("controller.ismc.alpha=1.5", ["controller.ismc.alpha", "[0.0, 1.0]"]),
+        ("controller.ismc.alpha=-0.1", ["controller.ismc.alpha"]),
+        ("controller.ismc.phi=0", ["controller.ismc.phi", "> 0"]),
+        ("controller.ismc.K0=nan", ["controller.ismc.K0", "not finite"]),
         ("load.time=inf", ["load.time", "not finite"]),
-        ("controller.K1='fast'", ["controller.K1", "'fast'", "finite number"]),
+        ("controller.ismc.K1='fast'", ["controller.ismc.K1", "'fast'", "finite number"]),
         ("noise.enabled=1", ["noise.enabled", "true or false"]),
         ("seed=1.5", ["seed", "integer"]),
         ("load.torque=[1, 2]", ["load.torque", "3 finite numbers"]),
-        ("controller.K9=1", ["unknown key controller.K9", "K0"]),
+        ("controller.ismc.K9=1", ["unknown key controller.ismc.K9", "K0"]),
+        ("controller.K0=1", ["unknown table controller.K0", "parameter of ismc"]),
+        ("controller.ismc.switching=tanh", ["controller.ismc.switching", "ismc/sat fixes"]),
         ("bogus=1", ["unknown key bogus"]),
-        ("controller.switching=sigmoid", ["controller.switching"]),
-        ("controllers=['pd_gravity', 'lqr']", ["controllers", "'lqr' is unknown"]),
+        ("controller.ismc.switching=sigmoid", ["controller.ismc.switching", "'sign'"]),
+        ("controllers=['pd_gravity', 'lqr']", ["'lqr' is unknown", "registered"]),
+        ("controllers=['nomodule_xyz:Ctrl']", ["cannot import module 'nomodule_xyz'"]),
+        ("controllers=['ismc/fast']", ["ismc has no variant 'fast'", "sat"]),
         ("controllers=['pd_gravity', 'pd_gravity']", ["controllers", "appears twice"]),
         ("duration=1e6", ["duration", "(0.0, 600.0]"]),
-        ("controller.switching=sign", ["controller.switching", "`controllers` list"]),
+        ("controller.name=pd_gravity", ["controller.name", "`controllers` list"]),
         ("reference.kind=sinusoid", ["reference.kind", "`references` list"]),
         ("reference.center=[5, 5, 5]", ["reference", "reach"]),
     ],
@@ -97,11 +108,11 @@ def test_experiment_cli_fails_before_running(tmp_path):
     out = tmp_path / "run"
     p = subprocess.run(
         [sys.executable, "-m", "experiments.joint_space", "--out", str(out), "--no-serve",
-         "--set", "controller.alpha=2"],
+         "--set", "controller.ismc.alpha=2"],
         capture_output=True, text=True, cwd=CONFIGS.parent.parent,
     )  # fmt: skip
     assert p.returncode == 2
-    assert "controller.alpha" in p.stderr and "[0.0, 1.0]" in p.stderr
+    assert "controller.ismc.alpha" in p.stderr and "[0.0, 1.0]" in p.stderr
     assert not out.exists()
 
 
@@ -115,8 +126,11 @@ def test_space_and_reference_must_agree():
 
 def test_episode_config_lists_the_allowed_switching_functions():
     from puma_ismc.config import EpisodeConfig, from_dict
+    from puma_ismc.episode import validate
 
-    with pytest.raises(
-        ConfigError, match=r"controller.switching = 'sigmoid'.*'sign', 'sat', 'tanh'"
-    ):
-        from_dict(EpisodeConfig, {"controller": {"switching": "sigmoid"}})
+    bad = {"name": "ismc", "params": {"switching": "sigmoid"}}
+    with pytest.raises(ConfigError, match=r"switching = 'sigmoid'.*'sign', 'sat', 'tanh'"):
+        validate(from_dict(EpisodeConfig, {"controller": bad}))
+    fixed = {"name": "ismc/sat", "params": {"switching": "sign"}}
+    with pytest.raises(ConfigError, match=r"ismc/sat fixes switching = 'sat'"):
+        validate(from_dict(EpisodeConfig, {"controller": fixed}))

@@ -25,7 +25,6 @@ TASK = dict(
     space="task",
     reference=ReferenceConfig(kind="circle"),
 )
-TASK_GAINS = dict(Kp=5000.0, Kd=1000.0, K0=600.0, K1=500.0, K2=2000.0)
 
 
 def _post_mean(rec, window=1.0):
@@ -37,9 +36,9 @@ def test_pd_gravity_offset_under_load_is_tau_over_kp(plant):
     # Steady state of eq. 24 with eq. 5 and Ĝ = G: Kp e = −τ_l. Residual sources: the MJCF's
     # G differs from the closed form by ≤ 0.01 N·m (→ 2e-5 rad, 0.1 %), and the transient after
     # the load decays with Kp/Kd = 5 1/s over 5 s (e^-25). So 5 % is a loose bound.
-    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET)
+    cfg = EpisodeConfig(controller=ControllerConfig("pd_gravity"), noise=QUIET)
     rec = run_episode(cfg, plant)
-    expected = -np.asarray(cfg.load.torque) / cfg.controller.Kp
+    expected = -np.asarray(cfg.load.torque) / rec.meta["controller"]["params"]["Kp"]
     np.testing.assert_allclose(_post_mean(rec), expected, rtol=0.05)
     # and before the load the PD+G error is (nearly) zero: only the G mismatch remains
     sel = (rec.t > 4.0) & (rec.t < 5.0)
@@ -47,7 +46,7 @@ def test_pd_gravity_offset_under_load_is_tau_over_kp(plant):
 
 
 def test_ismc_exact_sign_removes_the_load_error(plant):
-    cfg = EpisodeConfig(controller=ControllerConfig(kind="ismc", switching="sign"), noise=QUIET)
+    cfg = EpisodeConfig(controller=ControllerConfig("ismc/sign"), noise=QUIET)
     rec = run_episode(cfg, plant)
     assert np.abs(_post_mean(rec)).max() < 1e-3
     # eq. 17: the integral term supplies the static torques, −τ0 → G(q) + τ_l
@@ -61,7 +60,7 @@ def test_computed_torque_with_exact_model_tracks_sinusoid(plant):
     # |ΔG| ≤ 0.01 N·m), the loop is ë + Kd ė + Kp e = d with |d| ≲ 1e-2 N·m / 1 kg·m², so
     # |e| ≲ |d|/Kp = 2.5e-5 rad; 1e-3 rad allows for the 1 ms zero-order hold.
     cfg = EpisodeConfig(
-        controller=ControllerConfig(kind="computed_torque"),
+        controller=ControllerConfig("computed_torque"),
         reference=ReferenceConfig(kind="sinusoid"),
         noise=QUIET,
         load=dataclasses.replace(EpisodeConfig().load, enabled=False),
@@ -73,9 +72,9 @@ def test_computed_torque_with_exact_model_tracks_sinusoid(plant):
     assert np.abs((rec.q - rec.q_ref)[sel]).max() < 1e-3
 
 
-@pytest.mark.parametrize("kind", ["pd_gravity", "ismc", "computed_torque"])
+@pytest.mark.parametrize("kind", ["pd_gravity", "ismc/sat", "computed_torque"])
 def test_applied_torque_never_exceeds_limits(plant, kind):
-    rec = run_episode(EpisodeConfig(controller=ControllerConfig(kind=kind), duration=2.0), plant)
+    rec = run_episode(EpisodeConfig(controller=ControllerConfig(kind), duration=2.0), plant)
     lim = pm.TORQUE_LIMITS[:3]
     assert (np.abs(rec.tau) <= lim).all()
     assert rec.saturated.any(), "the step from q = 0 should saturate some joint"
@@ -84,7 +83,7 @@ def test_applied_torque_never_exceeds_limits(plant, kind):
 
 def test_task_space_applied_torque_within_limits_and_starts_on_path(plant):
     cfg = EpisodeConfig(
-        **TASK, controller=ControllerConfig(kind="ismc", **TASK_GAINS), duration=2.0
+        **TASK, controller=ControllerConfig("ismc/sat"), duration=2.0
     )
     rec = run_episode(cfg, plant)
     assert (np.abs(rec.tau) <= pm.TORQUE_LIMITS[:3]).all()
@@ -123,14 +122,15 @@ def test_controller_sees_only_the_noisy_measurement(plant):
     # σ estimated from 30 000 samples: standard error σ/√(2n) = 0.4 %, so 5 % is > 10 SE
     np.testing.assert_allclose(nq.std(), np.deg2rad(0.172), rtol=0.05)
     np.testing.assert_allclose(nqd.std(), np.deg2rad(0.5), rtol=0.05)
-    # the recorded error is the controller's: measured q − q_d, not the true one
-    np.testing.assert_allclose(rec.e, rec.q_meas - rec.q_ref, atol=1e-15)
+    # the harness records the error the controller saw, measured q − q_d, and the true one
+    np.testing.assert_allclose(rec.e_meas, rec.q_meas - rec.q_ref, atol=1e-15)
+    np.testing.assert_array_equal(rec.e, rec.q - rec.q_ref)  # and the true one
 
 
 def test_load_enters_as_minus_tau_l_through_mujoco(plant):
     # From the recorded state of the first loaded step, M (q̈_loaded − q̈_unloaded) = −τ_l:
     # the load enters eq. 24 as τ − τ_l, through qfrc_applied, from the first instant t ≥ 0.2 s.
-    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET, duration=0.5)
+    cfg = EpisodeConfig(controller=ControllerConfig("pd_gravity"), noise=QUIET, duration=0.5)
     late = dataclasses.replace(cfg, load=dataclasses.replace(cfg.load, time=0.2))
     rec = run_episode(late, plant)
     k = int(np.argmax(rec.load[:, 0] > 0))
@@ -177,11 +177,11 @@ def test_variation_reaches_the_plant_only():
     # q_d errs by |e|·|∂ΔG/∂q|/|ΔG| ≈ |e| ≈ 3 %, so 10 % is the bound.
     m = 3.0
     cfg = EpisodeConfig(variation=VariationConfig(payload_mass=m), noise=QUIET, duration=5.0)
-    cfg = dataclasses.replace(cfg, controller=ControllerConfig(kind="pd_gravity"))
+    cfg = dataclasses.replace(cfg, controller=ControllerConfig("pd_gravity"))
     rec = run_episode(cfg)
     sel = (rec.t > 4.0) & (rec.t < 5.0)
     offset = (rec.q - rec.q_ref)[sel].mean(axis=0)
-    expected = pm.jacobian(pm.Q_REFERENCE).T @ np.array([0, 0, m * 9.81]) / cfg.controller.Kp
+    expected = pm.jacobian(pm.Q_REFERENCE).T @ np.array([0, 0, m * 9.81]) / rec.meta["controller"]["params"]["Kp"]
     np.testing.assert_allclose(offset, expected, rtol=0.10, atol=1e-4)
 
 
@@ -212,8 +212,6 @@ def test_mujoco_plant_agrees_with_the_closed_form_simulation(plant):
     # The paper-style simulation integrates eq. 24 itself. The plants differ only by the
     # fit residuals (|ΔM|/|M| ≤ 4e-4, |ΔG| ≤ 5e-3 N·m): over the saturated 1.6 rad transient
     # that is ≲ 4e-4 · 1.6 ≈ 6e-4 rad, plus ΔG/Kp ≈ 1e-5 rad at rest, so 1e-3 rad is the bound.
-    from puma_ismc.paper_sim import simulate
-
-    cfg = EpisodeConfig(controller=ControllerConfig(kind="pd_gravity"), noise=QUIET, duration=1.5)
-    a, b = simulate(cfg), run_episode(cfg, plant)
-    assert np.abs(a["q"] - b.q).max() < 1e-3
+    cfg = EpisodeConfig(controller=ControllerConfig("pd_gravity"), noise=QUIET, duration=1.5)
+    a, b = run_episode(cfg, engine="closed_form"), run_episode(cfg, plant)
+    assert np.abs(a.q - b.q).max() < 1e-3

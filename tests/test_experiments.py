@@ -27,8 +27,8 @@ def test_task_space_writes_every_output(task_run, capsys):
     for f in ("report.md", "metrics.json", "run.json", "config.toml", "circle-path.png"):
         assert (out / f).exists(), f
     npz = np.load(out / "circle-ismc_sat.npz")
-    for k in ("t", "q", "qd", "q_meas", "qd_meas", "q_ref", "e", "s", "tau_cmd", "tau", "tau0",
-              "load", "x", "x_ref"):  # fmt: skip
+    for k in ("t", "q", "qd", "q_meas", "qd_meas", "q_ref", "e", "e_meas", "signal.s", "tau_cmd",
+              "tau", "signal.tau0", "load", "x", "x_ref"):  # fmt: skip
         assert k in npz.files and len(npz[k]) == 6000
 
 
@@ -39,8 +39,8 @@ def test_task_space_report_has_claims_and_versions(task_run):
     assert "zero steady-state error under load" in report and "mujoco 4." in report
     metrics = json.loads((out / "metrics.json").read_text())
     m = metrics["circle-ismc_sat"]
-    assert m["controller"] == "ismc" and m["variant"] == "sat"
-    assert m["config"]["controller"]["K0"] == 600.0  # the paper's task-space gains
+    assert m["controller"] == "ismc/sat" and m["params"]["switching"] == "sat"
+    assert m["config"]["controller"]["params"]["K0"] == 600.0  # the paper's task-space gains
     run = json.loads((out / "run.json").read_text())
     assert run["seed"] == 2026 and "git" in run["versions"]
 

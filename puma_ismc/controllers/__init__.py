@@ -1,19 +1,33 @@
-"""Controllers: one protocol (:class:`Controller`), model-free laws shared by both spaces."""
+"""Controllers: the :class:`Controller` interface, the registry, and the built-ins.
+
+Importing this package imports every module in its folder, so each built-in registers itself
+(``@register``); no file lists them. ``python -m puma_ismc.controllers`` prints the registry.
+"""
+
+import importlib
+import pkgutil
 
 from puma_ismc.controllers.base import Controller, SpaceController
-from puma_ismc.controllers.computed_torque import ComputedTorque
-from puma_ismc.controllers.ismc import ISMCLaw, ismc_controller
-from puma_ismc.controllers.pd_gravity import PDLaw, pd_gravity_controller
-from puma_ismc.controllers.switching import SWITCHING_CHOICES, switch
+from puma_ismc.controllers.registry import (
+    ControlContext,
+    ControllerSpec,
+    param,
+    register,
+    registered,
+    resolve,
+)
+
+for _m in pkgutil.iter_modules(__path__):
+    if not _m.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_m.name}")
 
 __all__ = [
-    "SWITCHING_CHOICES",
-    "ComputedTorque",
+    "ControlContext",
     "Controller",
-    "ISMCLaw",
-    "PDLaw",
+    "ControllerSpec",
     "SpaceController",
-    "ismc_controller",
-    "pd_gravity_controller",
-    "switch",
+    "param",
+    "register",
+    "registered",
+    "resolve",
 ]

@@ -1,38 +1,38 @@
-"""The controller protocol, and the joint/task-space plumbing every controller shares.
+"""What a controller is, and the joint/task-space plumbing the built-ins share.
 
-A controller is reset at the start of an episode, then called once per control period with the
-time (s), the *measured* q (rad) and q̇ (rad/s) and the reference sampled at that time; it
-returns the commanded joint torques (N·m). It may keep state. After each call it exposes the
-error ``e``, the sliding variable ``s`` and the integral state ``tau0`` of that step, which the
-episode loop records.
+A controller is any object with
+
+* ``reset(shape)``: called once before an episode, with ``(3,)`` for one episode or ``(B, 3)``
+  for a batch of B episodes;
+* ``__call__(t, q, qd, ref_pos, ref_vel, ref_acc) -> tau``: called once per control period with
+  the time (s), the *measured* (noisy) joint q (rad) and q̇ (rad/s), and the reference in the
+  controller's space (joint: rad, rad/s, rad/s²; task: m, m/s, m/s² of the wrist centre in eq.
+  25's frame); it returns the commanded joint torques (N·m), of the same shape as q;
+* optionally ``signals() -> dict[str, ndarray]``: internal states recorded after each call
+  (the ISMC's s and τ0), each of the shape of q (or (k,) / (B, k));
+* optionally ``bind(ctx)``: called once after construction with a
+  :class:`~puma_ismc.controllers.registry.ControlContext` (space, control period, limits);
+* optionally a class attribute ``batchable = True``: one instance can run a whole batch on
+  (B, 3) arrays. Without it a batch runs one instance per episode.
+
+The harness computes the tracking errors itself; no controller has to expose them.
 """
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from puma_ismc import paper_model as pm
-
-Space = Literal["joint", "task"]
-GravityAt = Literal["measured", "reference", "none"]
+from puma_ismc.controllers.registry import ControlContext, Space
 
 
 @runtime_checkable
 class Controller(Protocol):
-    """What the episode loop needs from a controller.
+    """The two methods the control loop needs (see the module docstring for the optional ones)."""
 
-    Arrays have shape (3,) for one episode or (B, 3) for a batch of B episodes run together
-    (``puma_ismc.batch``); the same code serves both, elementwise, so both give the same numbers.
-    """
-
-    space: Space  #: the space of ``ref_*``, ``e`` and ``s``: joint (rad) or task (m, eq. 25 frame)
-    e: np.ndarray  #: error of the last call, q − q_d (rad) or x − x_d (m)
-    s: np.ndarray  #: sliding variable of the last call, ė + K e
-    tau0: np.ndarray  #: integral state of the last call (N·m in joint space, N in task space)
-
-    def reset(self, shape: tuple[int, ...] = (3,)) -> None: ...
+    def reset(self, shape: tuple[int, ...]) -> None: ...
 
     def __call__(
         self,
@@ -63,62 +63,42 @@ def matvec_t(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     )
 
 
-class ErrorLaw(Protocol):
-    """A model-free law u(e, ė) in one space: joint (u in N·m) or task (u = F in N, eq. 23)."""
-
-    s: np.ndarray
-    tau0: np.ndarray
-
-    def reset(self, shape: tuple[int, ...] = (3,)) -> None: ...
-
-    def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray: ...
-
-
 class SpaceController:
-    """An :class:`ErrorLaw` applied in joint space (τ = u) or task space (τ = Jᵀ F, eq. 20),
-    plus an optional gravity estimate Ĝ from the closed form (eq. 5).
+    """Base of the model-free built-ins: a law u(e, ė) applied in joint space (τ = u, N·m) or in
+    task space (τ = Jᵀ F, eq. 20, F in N), with e = x − x_d from eq. 25 and ė = J q̇ − ẋ_d
+    (eq. 19) at the *measured* q, q̇ in task space.
 
-    In task space e = x − x_d with x from eq. 25 and ẋ = J q̇ (eq. 19) at the *measured* q, q̇.
-    ``gravity_at``: "measured" gives Ĝ(q), "reference" Ĝ(q_d) (joint space only: the paper's
-    "PD plus desired gravity"), "none" no model term (the ISMC).
+    Subclasses implement :meth:`law` (and :meth:`reset_law` for their state) and may add a model
+    term in :meth:`model_torque`. The same code runs on (3,) and (B, 3) arrays.
     """
 
-    def __init__(
-        self,
-        law: ErrorLaw,
-        space: Space = "joint",
-        gravity_at: GravityAt = "none",
-        params: pm.Table1 = pm.TABLE1,
-    ):
-        if space == "task" and gravity_at == "reference":
-            raise ValueError(
-                "gravity_at='reference' needs a joint reference; use 'measured' in task space"
-            )
-        self.law = law
-        self.space = space
-        self.gravity_at = gravity_at
-        self.params = params
-        self.reset()
+    batchable = True
+    space: Space = "joint"
+    dt: float = 1e-3
+
+    def bind(self, ctx: ControlContext) -> None:
+        self.space = ctx.space
+        self.dt = float(ctx.dt)
 
     def reset(self, shape: tuple[int, ...] = (3,)) -> None:
-        self.law.reset(shape)
-        self.e = np.zeros(shape)
-        self.s = np.zeros(shape)
-        self.tau0 = np.zeros(shape)
+        self.reset_law(shape)
+
+    def reset_law(self, shape: tuple[int, ...]) -> None:
+        """Reset the law's own state (none by default)."""
+
+    def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def model_torque(self, q: np.ndarray, ref_pos: np.ndarray) -> np.ndarray | None:
+        """A model-based torque added to the law's (N·m), or None for a model-free law."""
+        return None
 
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
         if self.space == "joint":
-            e = q - ref_pos
-            ed = qd - ref_vel
-            tau = self.law(e, ed)
+            tau = self.law(q - ref_pos, qd - ref_vel)
         else:
             J = pm.jacobian(q)
             e = pm.forward_kinematics(q) - ref_pos
-            ed = matvec(J, qd) - ref_vel
-            tau = matvec_t(J, self.law(e, ed))  # eq. 20
-        if self.gravity_at == "measured":
-            tau = tau + pm.gravity(q, self.params)
-        elif self.gravity_at == "reference":
-            tau = tau + pm.gravity(ref_pos, self.params)
-        self.e, self.s, self.tau0 = e, self.law.s, self.law.tau0
-        return tau
+            tau = matvec_t(J, self.law(e, matvec(J, qd) - ref_vel))  # eq. 20
+        extra = self.model_torque(q, ref_pos)
+        return tau if extra is None else tau + extra

@@ -7,32 +7,45 @@ With an exact model the closed loop is ë + Kd ė + Kp e = 0 (plus load and satu
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from puma_ismc import paper_model as pm
 from puma_ismc.controllers.base import matvec
+from puma_ismc.controllers.registry import param, register
 
 
+@dataclass(frozen=True)
+class ComputedTorqueParams:
+    """Gains of the linearised loop ë + Kd ė + Kp e = 0 (default ωn = 20 rad/s, ζ = 1)."""
+
+    Kp: float = param(400.0, "1/s²", "proportional gain of the error dynamics", min=0.0)
+    Kd: float = param(40.0, "1/s", "derivative gain of the error dynamics", gt=0.0)
+
+
+@register(
+    "computed_torque",
+    params=ComputedTorqueParams,
+    label="computed torque",
+    style={"color": "tab:purple", "ls": ":"},
+    role="reference",
+    spaces=("joint",),
+)
 class ComputedTorque:
-    space = "joint"
+    """Computed torque with the closed form of eq. 24 (joint space), a model-based reference."""
 
-    def __init__(
-        self, Kp: float | np.ndarray, Kd: float | np.ndarray, params: pm.Table1 = pm.TABLE1
-    ):
-        self.Kp = np.asarray(Kp, float)
-        self.Kd = np.asarray(Kd, float)
-        self.params = params
-        self.reset()
+    batchable = True
+
+    def __init__(self, **params: float | np.ndarray):
+        p = ComputedTorqueParams(**params)  # type: ignore[arg-type]
+        self.Kp = np.asarray(p.Kp, float)
+        self.Kd = np.asarray(p.Kd, float)
+        self.model = pm.TABLE1
 
     def reset(self, shape: tuple[int, ...] = (3,)) -> None:
-        self.e = np.zeros(shape)
-        self.s = np.zeros(shape)
-        self.tau0 = np.zeros(shape)
+        """Stateless."""
 
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
-        e = q - ref_pos
-        ed = qd - ref_vel
-        v = ref_acc - self.Kp * e - self.Kd * ed
-        self.e = e
-        self.s = ed + (self.Kp / self.Kd) * e
-        return matvec(pm.mass_matrix(q, self.params), v) + pm.bias(q, qd, self.params)
+        v = ref_acc - self.Kp * (q - ref_pos) - self.Kd * (qd - ref_vel)
+        return matvec(pm.mass_matrix(q, self.model), v) + pm.bias(q, qd, self.model)

@@ -15,60 +15,90 @@ Sign convention: the torque *subtracts* τ0, so at a steady state of eq. 24,
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Literal
+
 import numpy as np
 
-from puma_ismc.controllers.base import Space, SpaceController
-from puma_ismc.controllers.switching import Switching, switch
+from puma_ismc.controllers.base import SpaceController
+from puma_ismc.controllers.registry import Variant, param, register
+from puma_ismc.controllers.switching import switch
+
+#: The paper's boundary layer: sgn(s) ≈ sat(s/5) (section 3).
+PAPER_PHI = 5.0
 
 
-class ISMCLaw:
-    """Eq. 10 / eq. 23 on an error e and its rate ė, with a control period ``dt`` (s)."""
+@dataclass(frozen=True)
+class ISMCParams:
+    """Gains of eq. 10 (joint space) and eq. 23 (task space, ×10 in the paper)."""
 
-    def __init__(
-        self,
-        K0: float | np.ndarray,
-        K1: float | np.ndarray,
-        K2: float | np.ndarray,
-        K: float | np.ndarray,
-        alpha: float,
-        dt: float,
-        switching: Switching = "sat",
-        phi: float | np.ndarray = 5.0,
-    ):
-        self.K0, self.K1, self.K2, self.K = (np.asarray(g, float) for g in (K0, K1, K2, K))
-        self.alpha = float(alpha)
-        self.dt = float(dt)
-        self._sw = switch(switching, phi)
-        self._dtK2 = self.dt * self.K2
+    K0: float = param(
+        60.0, "N·m·s/rad (task N·s/m)", "linear gain on s", min=0.0, task_default=600.0
+    )
+    K1: float = param(
+        50.0, "N·m/(rad/s)^α (task N/(m/s)^α)", "gain on |s|^α sgn(s)", min=0.0, task_default=500.0
+    )
+    K2: float = param(
+        200.0,
+        "N·m/(s·(rad/s)^α) (task N/…)",
+        "integral gain, τ̇0 = K2 |s|^α sgn(s)",
+        min=0.0,
+        task_default=2000.0,
+    )
+    K: float = param(5.0, "1/s", "sliding surface s = ė + K e", gt=0.0)
+    alpha: float = param(
+        0.5, "1", "exponent α of |s|^α (shared by a batch)", gain=False, min=0.0, max=1.0
+    )
+    switching: Literal["sign", "sat", "tanh"] = param(
+        "sat", "", "what replaces sgn in |s|^α sgn(s)", gain=False
+    )
+    phi: float = param(PAPER_PHI, "units of s", "boundary layer of sat(s/φ) and tanh(s/φ)", gt=0.0)
+
+
+def _variant(sw: str, label: str, color: str, ls: str) -> Variant:
+    return Variant({"switching": sw}, label, {"color": color, "ls": ls})
+
+
+@register(
+    "ismc",
+    params=ISMCParams,
+    label="ISMC",
+    style={"color": "tab:red", "ls": "-"},
+    variants={
+        "sat": _variant("sat", "ISMC, sat(s/φ)", "tab:red", "-"),
+        "sign": _variant("sign", "ISMC, sgn(s)", "tab:green", "--"),
+        "tanh": _variant("tanh", "ISMC, tanh(s/φ)", "tab:orange", "-."),
+    },
+)
+class ISMC(SpaceController):
+    """Ablay's model-free continuous integral sliding mode controller (eq. 10, eq. 23).
+
+    Records the sliding variable ``s`` (rad/s; task m/s) and the integral state ``tau0`` (N·m;
+    task N) of every step.
+    """
+
+    def __init__(self, **params: float | np.ndarray | str):
+        p = ISMCParams(**params)  # type: ignore[arg-type]  # gains may be (B, 1) arrays
+        self.K0, self.K1, self.K2, self.K = (np.asarray(g, float) for g in (p.K0, p.K1, p.K2, p.K))
+        self.alpha = float(p.alpha)
+        self.switching = p.switching
+        self._sw = switch(p.switching, p.phi)
         self._negK0 = -self.K0
         self.reset()
 
     def reset(self, shape: tuple[int, ...] = (3,)) -> None:
+        self._dtK2 = self.dt * self.K2
         self.s = np.zeros(shape)
         self.tau0 = np.zeros(shape)
         self._tau0_next = np.zeros(shape)
 
-    def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
+    def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         s = ed + self.K * e
         w = np.power(np.abs(s), self.alpha) * self._sw(s)  # |s|^α sgn(s), eq. 11
         self.s = s
         self.tau0 = tau0 = self._tau0_next
-        self._tau0_next = tau0 + self._dtK2 * w
+        self._tau0_next = tau0 + self._dtK2 * w  # forward Euler of τ̇0 = K2 |s|^α sgn(s)
         return self._negK0 * s - self.K1 * w - tau0
 
-
-def ismc_controller(
-    K0: float | np.ndarray,
-    K1: float | np.ndarray,
-    K2: float | np.ndarray,
-    K: float | np.ndarray,
-    alpha: float,
-    dt: float,
-    switching: Switching = "sat",
-    phi: float | np.ndarray = 5.0,
-    space: Space = "joint",
-) -> SpaceController:
-    """The model-free ISMC (no model term), in joint space (eq. 10) or task space (eq. 23,
-    τ = Jᵀ F). Paper gains, joint: K0 = 60, K1 = 50, K2 = 200, K = 5, α = 0.5; task: ×10 on
-    K0, K1, K2."""
-    return SpaceController(ISMCLaw(K0, K1, K2, K, alpha, dt, switching, phi), space, "none")
+    def signals(self) -> dict[str, np.ndarray]:
+        return {"s": self.s, "tau0": self.tau0}

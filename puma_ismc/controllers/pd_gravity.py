@@ -1,38 +1,64 @@
-"""PD plus gravity, eq. 5: τ = −Kp e − Kd ė + Ĝ(q) (joint space), and its task-space form
-τ = Jᵀ(−Kp e − Kd ė) + Ĝ(q)."""
+"""PD plus gravity, eq. 5: τ = −Kp e − Kd ė + Ĝ(q) in joint space, τ = Jᵀ(−Kp e − Kd ė) + Ĝ(q)
+in task space, with Ĝ from the paper's closed form (Table 1)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from puma_ismc import paper_model as pm
-from puma_ismc.controllers.base import GravityAt, Space, SpaceController
+from puma_ismc.controllers.base import SpaceController
+from puma_ismc.controllers.registry import param, register
+from puma_ismc.exceptions import ConfigError
 
 
-class PDLaw:
-    """u = −Kp e − Kd ė. Records s = ė + (Kp/Kd) e, so that u = −Kd s (PD's sliding variable)."""
+@dataclass(frozen=True)
+class PDGravityParams:
+    """Gains of eq. 5 (the paper's: joint Kp = 500, Kd = 100; task ×10)."""
 
-    def __init__(self, Kp: float | np.ndarray, Kd: float | np.ndarray):
-        self.Kp = np.asarray(Kp, float)
-        self.Kd = np.asarray(Kd, float)
+    Kp: float = param(
+        500.0, "N·m/rad (task N/m)", "proportional gain", min=0.0, task_default=5000.0
+    )
+    Kd: float = param(
+        100.0, "N·m·s/rad (task N·s/m)", "derivative gain", gt=0.0, task_default=1000.0
+    )
+    gravity_at: Literal["measured", "reference"] = param(
+        "measured",
+        "",
+        "Ĝ(q) or Ĝ(q_d) (the paper's 'desired gravity', joint space only)",
+        gain=False,
+    )
+
+    def check(self, space: str, key: str) -> None:
+        if space == "task" and self.gravity_at == "reference":
+            raise ConfigError(
+                f"{key}.gravity_at = 'reference' needs a joint reference; use 'measured' in "
+                "task space"
+            )
+
+
+@register(
+    "pd_gravity",
+    params=PDGravityParams,
+    label="PD + gravity",
+    style={"color": "tab:blue", "ls": "-"},
+    role="baseline",
+)
+class PDGravity(SpaceController):
+    """PD plus gravity (eq. 5), the paper's baseline: keeps the offset −τ_l/Kp under a load."""
+
+    def __init__(self, **params: float | np.ndarray | str):
+        p = PDGravityParams(**params)  # type: ignore[arg-type]
+        self.Kp = np.asarray(p.Kp, float)
+        self.Kd = np.asarray(p.Kd, float)
         self._lam = self.Kp / self.Kd
-        self.reset()
+        self.gravity_at = p.gravity_at
+        self.model = pm.TABLE1
 
-    def reset(self, shape: tuple[int, ...] = (3,)) -> None:
-        self.s = np.zeros(shape)
-        self.tau0 = np.zeros(shape)
+    def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
+        return -self.Kd * (ed + self._lam * e)  # −Kp e − Kd ė
 
-    def __call__(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
-        self.s = ed + self._lam * e
-        return -self.Kd * self.s
-
-
-def pd_gravity_controller(
-    Kp: float | np.ndarray,
-    Kd: float | np.ndarray,
-    space: Space = "joint",
-    gravity_at: GravityAt = "measured",
-    params: pm.Table1 = pm.TABLE1,
-) -> SpaceController:
-    """PD plus gravity (eq. 5). Paper gains: joint Kp = 500, Kd = 100; task Kp = 5000, Kd = 1000."""
-    return SpaceController(PDLaw(Kp, Kd), space, gravity_at, params)
+    def model_torque(self, q: np.ndarray, ref_pos: np.ndarray) -> np.ndarray:
+        return pm.gravity(ref_pos if self.gravity_at == "reference" else q, self.model)

@@ -1,0 +1,54 @@
+"""``python -m puma_ismc.controllers``: the registered controllers, their variants, parameters,
+units and defaults (joint space; task space where it differs)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from puma_ismc.controllers.registry import registered
+
+
+def describe() -> str:
+    lines = []
+    for name, e in sorted(registered().items()):
+        lines.append(f"{name} — {e.label} ({e.role}; {', '.join(e.spaces)} space)")
+        if e.doc:
+            lines.append(f"  {e.doc.splitlines()[0]}")
+        if e.variants:
+            lines.append(
+                "  variants: " + ", ".join(f"{name}/{v} ({x.label})" for v, x in e.variants.items())
+            )
+        rows = []
+        for f in dataclasses.fields(e.params):
+            default = repr(f.default)
+            if "task_default" in f.metadata:
+                default += f" (task {f.metadata['task_default']!r})"
+            unit = f.metadata.get("unit", "") or "-"
+            rows.append((f.name, default, unit, f.metadata.get("doc", "")))
+        widths = [max(len(r[i]) for r in rows) for i in range(3)]
+        for r in rows:
+            lines.append(
+                "    "
+                + "  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True))
+                + "  "
+                + r[3]
+            )
+        lines.append("")
+    lines.append(
+        "A user's controller: --controller module:Class (or path/to/file.py:Class), built as "
+        "Class(**params) from [controller.params]."
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m puma_ismc.controllers", description=__doc__)
+    ap.parse_args(argv)
+    print(describe())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

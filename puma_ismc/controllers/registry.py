@@ -1,0 +1,344 @@
+"""The controller registry: built-ins register themselves; users' controllers come by import path.
+
+A built-in is one module under ``puma_ismc/controllers/`` whose class carries
+``@register("name", params=ParamsClass, ...)``; the package imports every module of its folder,
+so adding one touches no other file. A user's controller is named ``"module:Class"`` (a module
+on ``sys.path``) or ``"path/to/file.py:Class"``, and is built as ``Class(**params)``.
+
+:func:`resolve` turns a controller name of a config (``"ismc/sat"``, ``"pd_gravity"``,
+``"my_module:MyController"``) into a :class:`ControllerSpec`, which validates parameters and
+builds instances; every check happens there, before an episode starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import inspect
+import re
+import sys
+import typing
+import zlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from puma_ismc import paper_model as pm
+from puma_ismc.exceptions import ConfigError, PluginError
+
+Space = Literal["joint", "task"]
+#: Which of the paper's claims apply: "subject" (a controller under test, like the ISMC: every
+#: claim), "baseline" (PD plus gravity: it is expected to keep an offset under load), "reference"
+#: (a model-based reference point such as computed torque: no claims).
+Role = Literal["subject", "baseline", "reference"]
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """The facts of an episode that a controller may need, given to ``bind(ctx)`` once after
+    construction and before ``reset``: the space of the reference (joint: rad; task: m in eq.
+    25's frame), the control period ``dt`` (s) and the joint torque limits (N·m)."""
+
+    space: Space = "joint"
+    dt: float = 1e-3
+    torque_limits: np.ndarray = field(default_factory=lambda: pm.TORQUE_LIMITS_ARM.copy())
+
+
+def param(
+    default: Any,
+    unit: str,
+    doc: str,
+    *,
+    gain: bool = True,
+    task_default: Any = None,
+    **bounds: float,
+) -> Any:
+    """A controller parameter: a dataclass field with its unit, meaning and bounds.
+
+    ``gain=True`` (numbers only) lets a batch give each episode its own value, as a (B, 1) array;
+    ``task_default`` is the default in task space (e.g. the paper's ×10 gains); ``bounds`` are
+    ``min``, ``gt`` or ``max`` as in :mod:`puma_ismc.config`.
+    """
+    meta = {"unit": unit, "doc": doc, "gain": gain, **bounds}
+    if task_default is not None:
+        meta["task_default"] = task_default
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A named preset of one registered controller, written ``name/variant`` (``ismc/sat``)."""
+
+    params: Mapping[str, Any]
+    label: str
+    style: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One registered built-in controller."""
+
+    name: str
+    cls: type
+    params: type  #: frozen dataclass of the parameters, made with :func:`param`
+    label: str
+    style: Mapping[str, Any]
+    variants: Mapping[str, Variant]
+    role: Role
+    spaces: tuple[Space, ...]
+    doc: str
+
+
+_REGISTRY: dict[str, Entry] = {}
+
+
+def register(
+    name: str,
+    *,
+    params: type,
+    label: str,
+    style: Mapping[str, Any],
+    variants: Mapping[str, Variant] | None = None,
+    role: Role = "subject",
+    spaces: tuple[Space, ...] = ("joint", "task"),
+) -> Callable[[type], type]:
+    """Class decorator: register a built-in controller under ``name``."""
+    if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        raise ValueError(f"controller name {name!r}: use lower-case letters, digits and _")
+
+    def deco(cls: type) -> type:
+        if name in _REGISTRY and _REGISTRY[name].cls is not cls:
+            raise ValueError(f"controller {name!r} is registered twice")
+        doc = inspect.getdoc(cls) or ""
+        _REGISTRY[name] = Entry(
+            name, cls, params, label, dict(style), dict(variants or {}), role, spaces,
+            doc.split("\n\n")[0],
+        )  # fmt: skip
+        cls.registry_name = name
+        return cls
+
+    return deco
+
+
+def registered() -> dict[str, Entry]:
+    """Every registered built-in, by name (importing the package registers them all)."""
+    import puma_ismc.controllers  # noqa: F401  (imports every built-in module)
+
+    return dict(_REGISTRY)
+
+
+# ------------------------------------------------------------------------------- resolving
+
+#: Colours of users' controllers in figures, in the order they appear (built-ins have their own).
+PLUGIN_COLORS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray", "black")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What a controller name resolves to: the class, its parameters and how to show it."""
+
+    name: str  #: as written in the config
+    cls: type
+    label: str
+    style: Mapping[str, Any]
+    role: Role
+    slug: str  #: for episode and file names
+    entry: Entry | None = None  #: None for a user's controller
+    preset: Mapping[str, Any] = field(default_factory=dict)  #: the variant's fixed params
+
+    @property
+    def builtin(self) -> bool:
+        return self.entry is not None
+
+    @property
+    def batchable(self) -> bool:
+        """Whether one instance can run a whole batch on (B, 3) arrays (built-ins can; a user's
+        class says so with a class attribute ``batchable = True``)."""
+        return bool(getattr(self.cls, "batchable", False))
+
+    def supports(self, space: str) -> bool:
+        return self.entry is None or space in self.entry.spaces
+
+    def params(self, space: str, given: Mapping[str, Any] | None = None, key: str = "") -> dict:
+        """The complete, validated parameters: defaults (of ``space``), the variant's preset,
+        then ``given``. ``key`` names the config table in error messages."""
+        given = dict(given or {})
+        key = key or f"controller {self.name}"
+        if self.entry is None:
+            _check_signature(self.cls, given, self.name, key)
+            return given
+        from puma_ismc.config import from_dict  # the config's typed validation
+
+        clash = sorted(k for k in set(given) & set(self.preset) if given[k] != self.preset[k])
+        if clash:
+            raise ConfigError(
+                f"{key}.{clash[0]} = {given[clash[0]]!r}: {self.name} fixes "
+                f"{clash[0]} = {self.preset[clash[0]]!r}; choose another variant of "
+                f"{self.entry.name} instead"
+            )
+        base = {}
+        for f in dataclasses.fields(self.entry.params):
+            if space == "task" and "task_default" in f.metadata:
+                base[f.name] = f.metadata["task_default"]
+        p = from_dict(self.entry.params, {**base, **self.preset, **given}, f"{key}.")
+        check = getattr(p, "check", None)
+        if check is not None:
+            check(space, key)
+        return dataclasses.asdict(p)
+
+    def gain_names(self) -> tuple[str, ...]:
+        """Parameters that may differ between the episodes of one batch."""
+        if self.entry is None:
+            return ()
+        return tuple(f.name for f in dataclasses.fields(self.entry.params) if f.metadata["gain"])
+
+    def build(self, params: Mapping[str, Any], ctx: ControlContext) -> Any:
+        """An instance: ``cls(**params)``, then ``bind(ctx)`` if it has one."""
+        try:
+            obj = self.cls(**params)
+        except Exception as exc:
+            raise PluginError(
+                f"controller {self.name}: {self.cls.__name__}(**{dict(params)!r}) raised "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+        missing = [m for m in ("reset", "__call__") if not callable(getattr(obj, m, None))]
+        if missing:
+            raise PluginError(
+                f"controller {self.name}: a {self.cls.__name__} has no {' or '.join(missing)}; "
+                "a controller needs reset(shape) and __call__(t, q, qd, ref_pos, ref_vel, "
+                "ref_acc) -> tau"
+            )
+        bind = getattr(obj, "bind", None)
+        if callable(bind):
+            bind(ctx)
+        return obj
+
+
+def _check_signature(cls: type, given: dict, name: str, key: str) -> None:
+    try:
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return
+    try:
+        sig.bind(**given)
+    except TypeError as exc:
+        accepted = [
+            p.name for p in sig.parameters.values()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        ]  # fmt: skip
+        raise PluginError(
+            f"{key}: {cls.__name__}(**{given!r}) is not a valid call ({exc}); "
+            f"{cls.__name__} takes: {', '.join(accepted) or 'no parameters'}"
+        ) from exc
+
+
+def _import_object(path: str) -> Any:
+    """``"pkg.module:Name"`` or ``"path/to/file.py:Name"`` → the object."""
+    module_part, _, attr = path.rpartition(":")
+    if not module_part or not attr:
+        raise PluginError(
+            f"controller {path!r}: expected a registered name ({', '.join(sorted(registered()))}) "
+            "or an import path module:Class / path/to/file.py:Class"
+        )
+    if module_part.endswith(".py"):
+        file = Path(module_part).expanduser()
+        if not file.is_file():
+            raise PluginError(f"controller {path!r}: file not found: {file}")
+        mod_name = f"puma_ismc_plugin_{re.sub(r'[^0-9a-zA-Z_]', '_', file.stem)}"
+        if mod_name not in sys.modules:
+            spec = importlib.util.spec_from_file_location(mod_name, file)
+            module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+            sys.modules[mod_name] = module
+            try:
+                spec.loader.exec_module(module)  # type: ignore[union-attr]
+            except Exception as exc:
+                del sys.modules[mod_name]
+                raise PluginError(
+                    f"controller {path!r}: importing {file} raised {type(exc).__name__}: {exc}"
+                ) from exc
+        module = sys.modules[mod_name]
+    else:
+        try:
+            module = importlib.import_module(module_part)
+        except ImportError as exc:
+            raise PluginError(
+                f"controller {path!r}: cannot import module {module_part!r} ({exc}); put its "
+                "folder on PYTHONPATH (or run from it), or give a file: path/to/file.py:Class"
+            ) from exc
+    try:
+        return getattr(module, attr)
+    except AttributeError:
+        names = sorted(n for n in dir(module) if not n.startswith("_"))
+        raise PluginError(
+            f"controller {path!r}: module {module_part!r} has no {attr!r} (it has: "
+            f"{', '.join(names[:12])}{' …' if len(names) > 12 else ''})"
+        ) from None
+
+
+@cache
+def resolve(name: str) -> ControllerSpec:
+    """The :class:`ControllerSpec` of a controller name; raises :class:`PluginError` (a
+    :class:`ConfigError`) naming the bad part. A user's module is imported once."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"controller name {name!r}: must be a non-empty string")
+    reg = registered()
+    if ":" not in name:
+        base, _, variant = name.partition("/")
+        if base not in reg:
+            raise PluginError(
+                f"controller {name!r} is unknown; registered: {', '.join(sorted(reg))} "
+                "(see python -m puma_ismc.controllers), or give an import path module:Class"
+            )
+        e = reg[base]
+        if variant:
+            if variant not in e.variants:
+                raise PluginError(
+                    f"controller {name!r}: {base} has no variant {variant!r}; variants: "
+                    f"{', '.join(sorted(e.variants)) or 'none'}"
+                )
+            v = e.variants[variant]
+            return ControllerSpec(
+                name, e.cls, v.label, v.style, e.role, f"{base}_{variant}", e, dict(v.params)
+            )
+        return ControllerSpec(name, e.cls, e.label, e.style, e.role, base, e)
+    obj = _import_object(name)
+    if not inspect.isclass(obj) and not callable(obj):
+        raise PluginError(f"controller {name!r}: {obj!r} is not a class or factory")
+    missing = [m for m in ("reset", "__call__") if not callable(getattr(obj, m, None))]
+    if inspect.isclass(obj) and missing:
+        raise PluginError(
+            f"controller {name!r}: class {obj.__name__} has no {' or '.join(missing)}; a "
+            "controller needs reset(shape) and __call__(t, q, qd, ref_pos, ref_vel, ref_acc)"
+        )
+    cls_name = getattr(obj, "__name__", "controller")
+    label = getattr(obj, "label", None) or cls_name
+    # a colour that depends on the name only, so that every figure of every run agrees
+    style = {"color": PLUGIN_COLORS[zlib.crc32(name.encode()) % len(PLUGIN_COLORS)], "ls": "-"}
+    role = getattr(obj, "paper_role", "subject")
+    if role not in typing.get_args(Role):
+        raise PluginError(
+            f"controller {name!r}: paper_role = {role!r}; allowed: subject, baseline, reference"
+        )
+    return ControllerSpec(name, obj, str(label), style, role, re.sub(r"\W", "_", cls_name))
+
+
+def instance_spec(obj: Any) -> ControllerSpec:
+    """A :class:`ControllerSpec` for a controller instance given directly to ``run_episode``."""
+    cls = type(obj)
+    missing = [m for m in ("reset", "__call__") if not callable(getattr(obj, m, None))]
+    if missing:
+        raise PluginError(
+            f"controller {obj!r} has no {' or '.join(missing)}; a controller needs reset(shape) "
+            "and __call__(t, q, qd, ref_pos, ref_vel, ref_acc) -> tau"
+        )
+    name = getattr(cls, "registry_name", None) or f"{cls.__module__}:{cls.__qualname__}"
+    entry = registered().get(name)
+    label = entry.label if entry else (getattr(obj, "label", None) or cls.__name__)
+    style = dict(entry.style) if entry else {"color": PLUGIN_COLORS[0], "ls": "-"}
+    role = entry.role if entry else getattr(obj, "paper_role", "subject")
+    return ControllerSpec(name, cls, str(label), style, role, re.sub(r"\W", "_", cls.__name__))

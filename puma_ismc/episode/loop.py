@@ -1,0 +1,155 @@
+"""The one control loop, shared by single episodes, batches and the closed-form simulation.
+
+Per control step (zero-order hold, 1 kHz by default) it adds the pre-drawn noise to the true
+state, calls the controller with the measurement and the reference, commands the torque (the
+engine clamps it to the paper's limits through ``ctrlrange``), sets the load in
+``qfrc_applied`` (the plant sees τ − τ_l) where it changes, records the controller's
+``signals()``, and advances the stepper. Every 10 steps it checks each episode: a torque of the
+wrong shape or not finite ends it with status "error" at the step that produced it; |q̇| above
+``max_qd`` or a MuJoCo bad-state warning ends it as "diverged".
+
+Arrays are (3,) per step for one episode and (B, 3) for a batch: the same code runs both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Steps between two health checks of the episodes (divergence, bad torques).
+CHECK_EVERY = 10
+
+
+@dataclass
+class LoopResult:
+    """How far each episode got: ``k_end[i]`` steps completed, its status and message."""
+
+    k_end: np.ndarray
+    status: list[str]
+    messages: list[str]
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  #: (B, n, ...) each
+    exc: BaseException | None = None  #: what the controller or a callback raised, if anything
+
+
+def _signal_buffers(sig: dict, B: int, n: int, batched: bool) -> dict[str, np.ndarray]:
+    out = {}
+    for name, value in sig.items():
+        shape = np.shape(value)[1:] if batched else np.shape(value)
+        out[str(name)] = np.zeros((B, n, *shape))
+    return out
+
+
+def run_loop(
+    stepper,
+    controller,
+    t: np.ndarray,
+    noise_q: np.ndarray,
+    noise_qd: np.ndarray,
+    ref_pos: np.ndarray,
+    ref_vel: np.ndarray,
+    ref_acc: np.ndarray,
+    neg_load: np.ndarray,
+    changes: set[int],
+    max_qd: float,
+    ctrl_cols: slice,
+    on_step: Callable[[int], None] | None = None,
+) -> LoopResult:
+    """Run ``controller`` on ``stepper`` for ``len(t)`` control steps.
+
+    ``noise_*``, ``ref_*`` and ``neg_load`` have one row per step, (n, 3) for one episode and
+    (n, B, 3) for a batch; ``ctrl_cols`` locates ctrl in the stepper's state rows. Exceptions
+    of the controller or of ``on_step`` (and Ctrl-C) are returned in ``exc``, with the steps
+    that completed, so that the caller can keep them.
+    """
+    n = len(t)
+    B = stepper.state.shape[0]
+    batched = stepper.batched
+    qpos, qvel, ctrl_buf, qfrc = stepper.qpos, stepper.qvel, stepper.ctrl, stepper.qfrc
+    advance, expected = stepper.advance, stepper.ctrl.shape
+    get_signals = getattr(controller, "signals", None)
+    bufs: dict[str, np.ndarray] | None = None
+    res = LoopResult(np.full(B, n), ["ok"] * B, [""] * B)
+    alive = np.ones(B, bool)
+
+    def end(i: int, k_end: int, status: str, message: str) -> None:
+        res.k_end[i], res.status[i], res.messages[i] = k_end, status, message
+        alive[i] = False
+
+    def check(k: int, u) -> bool:
+        """Health of each episode after step k; True when none is left."""
+        if np.shape(u) != expected:
+            for i in np.nonzero(alive)[0]:
+                end(i, k, "error", _shape_message(k, t[k], u, expected))
+            return True
+        lo = max(0, k - CHECK_EVERY + 1)
+        cmd = stepper.state[:, lo : k + 1, ctrl_cols]
+        finite = np.isfinite(cmd).all(axis=2)  # (B, steps)
+        qd_max = np.abs(qvel).reshape(B, -1).max(axis=1)
+        warn = stepper.warnings()
+        for i in np.nonzero(alive)[0]:
+            # a blown-up state comes first: from a NaN state any controller returns NaN
+            if not (qd_max[i] < max_qd and warn[i] == 0):  # NaN fails the test too
+                end(i, k + 1, "diverged", _divergence_message(t[k], qd_max[i], max_qd, warn[i]))
+            elif not finite[i].all():
+                j = lo + int(np.argmin(finite[i]))
+                end(i, j, "error", _finite_message(j, t[j], cmd[i, j - lo]))
+        if not alive.all():
+            stepper.keep(alive)
+        return not alive.any()
+
+    k = 0
+    try:
+        for k in range(n):
+            u = controller(t[k], qpos + noise_q[k], qvel + noise_qd[k], ref_pos[k], ref_vel[k],
+                           ref_acc[k])  # fmt: skip
+            if k == 0 and np.shape(u) != expected:
+                check(k, u)
+                break
+            ctrl_buf[:] = u
+            if k in changes:
+                qfrc[:] = neg_load[k]
+            if get_signals is not None:
+                sig = get_signals()
+                if bufs is None:
+                    bufs = _signal_buffers(sig, B, n, batched)
+                for name, buf in bufs.items():
+                    buf[:, k] = sig[name]
+            advance(k)
+            if on_step is not None:
+                on_step(k)
+            if k % CHECK_EVERY == CHECK_EVERY - 1 and check(k, u):
+                break
+        else:
+            if n % CHECK_EVERY:  # the last, partial block of steps
+                check(n - 1, u)
+    except BaseException as exc:  # keep what ran, so that logs can be finalized
+        kind = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
+        msg = f"{kind} at t = {t[k]:.3f} s (step {k}): {type(exc).__name__}: {exc}"
+        for i in np.nonzero(alive)[0]:
+            end(i, k, kind, msg)  # step k did not complete
+        res.exc = exc
+    res.signals = bufs or {}
+    return res
+
+
+def _shape_message(k: int, t: float, u, expected: tuple) -> str:
+    return (
+        f"error at t = {t:.3f} s (step {k}): the controller returned a torque of shape "
+        f"{np.shape(u)}, expected {expected} (N·m per joint)"
+    )
+
+
+def _finite_message(k: int, t: float, u: np.ndarray) -> str:
+    return (
+        f"error at t = {t:.3f} s (step {k}): the controller returned a non-finite torque "
+        f"{np.array2string(np.asarray(u), precision=4)} N·m"
+    )
+
+
+def _divergence_message(t: float, qd_max: float, bound: float, warnings: int) -> str:
+    return (
+        f"diverged at t = {t:.3f} s: max |q̇| = {qd_max:.3g} rad/s (bound {bound:g}), "
+        f"MuJoCo bad-state warnings {int(warnings)}"
+    )

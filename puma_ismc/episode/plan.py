@@ -1,0 +1,139 @@
+"""The plan of an episode: everything drawn or sampled before its loop runs.
+
+:func:`plan_episode` validates the config (every check that needs more than one key, and the
+controller with its parameters), then samples the reference at the control instants, draws the
+measurement noise for the whole episode from ``numpy.random.default_rng(cfg.seed)``, schedules
+the step load and picks q(0). The loop then only indexes rows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from puma_ismc import paper_model as pm
+from puma_ismc import references as refs
+from puma_ismc.config import EpisodeConfig
+from puma_ismc.controllers import ControllerSpec, resolve
+from puma_ismc.disturbances import StepLoad
+from puma_ismc.exceptions import ConfigError
+from puma_ismc.sensors import GaussianNoise
+
+
+def make_reference(cfg: EpisodeConfig) -> refs.Reference:
+    r = cfg.reference
+    if r.kind == "constant":
+        return refs.ConstantJoint(r.q_c)
+    if r.kind == "sinusoid":
+        return refs.SinusoidJoint(r.q_c, r.amplitude, r.omega)
+    return refs.Circle(r.center, r.radius, r.omega)
+
+
+def controller_spec(cfg: EpisodeConfig) -> tuple[ControllerSpec, dict]:
+    """The episode's resolved controller and its complete, validated parameters."""
+    spec = resolve(cfg.controller.name)
+    if not spec.supports(cfg.space):
+        raise ConfigError(
+            f"controller.name = {cfg.controller.name!r} is "
+            f"{'/'.join(spec.entry.spaces)}-space only; set space = {spec.entry.spaces[0]!r}"
+        )
+    return spec, spec.params(cfg.space, cfg.controller.params, "controller.params")
+
+
+def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
+    """Checks that need more than one key, and the controller with its parameters; raise
+    :class:`ConfigError` before any work."""
+    ref_space = "task" if cfg.reference.kind == "circle" else "joint"
+    if ref_space != cfg.space:
+        raise ConfigError(
+            f"reference.kind = {cfg.reference.kind!r} is a {ref_space}-space reference but "
+            f"space = {cfg.space!r}; use circle with space='task', constant/sinusoid with 'joint'"
+        )
+    if check_controller:
+        controller_spec(cfg)
+    p = cfg.physics
+    ratio = p.control_period / p.timestep
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ConfigError(
+            f"physics.control_period / physics.timestep = {ratio:g}: must be a whole number ≥ 1"
+        )
+    if cfg.duration < p.control_period:
+        raise ConfigError(f"duration = {cfg.duration}: must be at least one control period")
+    if cfg.space == "task" and cfg.initial.mode != "given":
+        r = cfg.reference
+        # one period of the circle is the whole path (≤ 0.01 rad of phase between samples)
+        t = np.linspace(0.0, min(cfg.duration, 2 * np.pi / max(r.omega, 1e-9)), 629)
+        path = make_reference(cfg).sample(t).pos
+        try:
+            q0 = refs.inverse_kinematics(path[0], np.array(cfg.initial.ik_guess))
+            refs.joint_path(path, q0)
+        except refs.IKError as exc:
+            raise ConfigError(
+                f"reference.center = {list(r.center)}, reference.radius = {r.radius}: the arm "
+                f"cannot reach the whole path ({exc})"
+            ) from exc
+
+
+def initial_state(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
+    """q(0): the configured q0, or IK at x_d(0) from ``initial.ik_guess``."""
+    mode = cfg.initial.mode
+    if mode == "auto":
+        mode = "ik" if cfg.space == "task" else "given"
+    if mode == "given":
+        return np.array(cfg.initial.q0)
+    x0 = ref.pos[0] if cfg.space == "task" else pm.forward_kinematics(ref.pos[0])
+    return refs.inverse_kinematics(x0, np.array(cfg.initial.ik_guess))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything an episode draws or samples before its loop runs (one row per control step)."""
+
+    n: int  #: control steps
+    substeps: int  #: physics steps per control step
+    t: np.ndarray  #: (n,) s
+    ref: refs.Samples  #: the controller's reference (joint rad or task m), (n, 3) each
+    noise_q: np.ndarray  #: (n, nv) rad
+    noise_qd: np.ndarray  #: (n, nv) rad/s
+    load: np.ndarray  #: (n, nv) N·m
+    q0: np.ndarray  #: rad
+    qd0: np.ndarray  #: rad/s
+    q_ref: np.ndarray  #: joint reference (task space: IK of the path), (n, 3) rad
+    qd_ref: np.ndarray  #: rad/s
+    controller: ControllerSpec  #: the resolved controller
+    params: dict  #: its complete parameters
+
+    def load_changes(self) -> set[int]:
+        """Control steps at which τ_l changes (and step 0): the loop writes qfrc_applied there."""
+        diff = np.any(self.load[1:] != self.load[:-1], axis=1)
+        return {0, *(np.nonzero(diff)[0] + 1).tolist()}
+
+
+def plan_episode(cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = None) -> Plan:
+    """Validate ``cfg`` and sample its reference, noise (from ``cfg.seed``) and load.
+
+    ``spec`` (optional) stands for a controller instance given directly: its name is not
+    resolved and its parameters are those of ``cfg.controller.params``."""
+    validate(cfg, check_controller=spec is None)
+    spec, params = (spec, dict(cfg.controller.params)) if spec else controller_spec(cfg)
+    dt = cfg.physics.control_period
+    n = int(math.floor(cfg.duration / dt + 1e-9))
+    t = np.arange(n) * dt
+    ref = make_reference(cfg).sample(t)
+    rng = np.random.default_rng(cfg.seed)
+    noise = GaussianNoise(
+        math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
+    )
+    nq, nqd = noise.sample(rng, n, nv)
+    load = StepLoad(cfg.load.time, cfg.load.torque, cfg.load.enabled).schedule(t)
+    q0 = initial_state(cfg, ref)
+    if cfg.space == "task":
+        q_ref = refs.joint_path(ref.pos, q0)
+        qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
+    else:
+        q_ref, qd_ref = ref.pos, ref.vel
+    substeps = round(dt / cfg.physics.timestep)
+    qd0 = np.array(cfg.initial.qd0)
+    return Plan(n, substeps, t, ref, nq, nqd, load, q0, qd0, q_ref, qd_ref, spec, params)

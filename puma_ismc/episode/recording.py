@@ -1,0 +1,172 @@
+"""What an episode leaves behind: its recorded arrays, its controller's signals, its status.
+
+The loop records only the MuJoCo state that goes into each step, the applied torque and the
+controller's ``signals()``; :func:`finish` derives everything else (measurements, errors, task
+positions) from those and from the plan, vectorised, after the loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from puma_ismc import paper_model as pm
+from puma_ismc.config import EpisodeConfig, to_dict
+from puma_ismc.controllers.base import matvec
+from puma_ismc.episode.plan import Plan
+from puma_ismc.episode.plant import STATE_SPEC, state_slices
+from puma_ismc.provenance import versions
+
+#: Recorded arrays, each with one row per control step (names of the ``.npz`` files).
+ARRAYS = (
+    "t",  # s
+    "q", "qd",  # true joint state, rad, rad/s
+    "q_meas", "qd_meas",  # what the controller saw
+    "q_ref", "qd_ref",  # joint reference (task space: IK of x_ref)
+    "e", "ed",  # true tracking error and its rate in the controller's space (joint: rad, rad/s;
+    #            task: x − x_d, m and m/s in eq. 25's frame)
+    "e_meas", "ed_meas",  # the same from the measured q, q̇ (what the controller saw)
+    "tau_cmd", "tau",  # commanded and applied (engine-clamped) torque, N·m
+    "load",  # τ_l, N·m
+    "x", "x_ref",  # wrist centre and its reference, m, eq. 25 frame
+    "saturated",  # |tau_cmd| > limit, bool
+    "state",  # MuJoCo state (STATE_SPEC) input of the step: time, q, q̇, warmstart, ctrl, load
+)  # fmt: skip
+
+#: Prefix of the controller's signals in a ``.npz`` (``signal.tau0``).
+SIGNAL_PREFIX = "signal."
+
+
+class ArraysByName:
+    """Attribute access to ``self.arrays``: ``rec.q`` is ``rec.arrays["q"]``."""
+
+    arrays: dict[str, np.ndarray]
+
+    def __getattr__(self, key: str) -> np.ndarray:
+        try:
+            return self.__dict__["arrays"][key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+
+@dataclass
+class Recording(ArraysByName):
+    """The recorded arrays of one episode plus what produced them.
+
+    ``signals`` holds the controller's own recorded states (``signals()``), one row per step,
+    e.g. the ISMC's ``s`` and ``tau0``; it is empty for a controller without signals.
+    """
+
+    name: str
+    config: EpisodeConfig
+    arrays: dict[str, np.ndarray]
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    status: str = "ok"  #: "ok", "diverged", "error" or "interrupted"
+    message: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        return self.config.physics.control_period
+
+    def save_npz(self, path: str | Path) -> Path:
+        """Every array, and each signal as ``signal.<name>``."""
+        path = Path(path)
+        sig = {f"{SIGNAL_PREFIX}{k}": v for k, v in self.signals.items()}
+        np.savez_compressed(path, **self.arrays, **sig)
+        return path
+
+
+class EpisodeAborted(Exception):
+    """The loop raised (or was interrupted by Ctrl-C) after some steps.
+
+    ``recordings`` hold every step that completed, one per episode of the batch, with status
+    "error" or "interrupted", so that callers can still log them; the original exception is
+    the ``__cause__``.
+    """
+
+    def __init__(self, recordings: list[Recording]):
+        super().__init__(recordings[0].message if recordings else "aborted")
+        self.recordings = recordings
+
+    @property
+    def recording(self) -> Recording:
+        """The first (for a single episode: the only) recording."""
+        return self.recordings[0]
+
+
+def errors(cfg: EpisodeConfig, q: np.ndarray, qd: np.ndarray, plan: Plan, sl: slice):
+    """Tracking error and its rate in the controller's space: joint q − q_d, q̇ − q̇_d (rad,
+    rad/s); task x − x_d from eq. 25 and J q̇ − ẋ_d from eq. 19 (m, m/s, eq. 25 frame)."""
+    if cfg.space == "task":
+        return (
+            pm.forward_kinematics(q) - plan.ref.pos[sl],
+            matvec(pm.jacobian(q), qd) - plan.ref.vel[sl],
+        )
+    return q - plan.ref.pos[sl], qd - plan.ref.vel[sl]
+
+
+def finish(
+    cfg: EpisodeConfig,
+    plan: Plan,
+    m: mujoco.MjModel,
+    state: np.ndarray,
+    tau: np.ndarray,
+    signals: dict[str, np.ndarray],
+    status: str = "ok",
+    message: str = "",
+    extra_meta: dict | None = None,
+) -> Recording:
+    """Assemble the recording from the loop's rows (already cut to the steps that ran).
+
+    ``state[k]`` is the STATE_SPEC input of step k (time, q, q̇, warmstart, ctrl,
+    qfrc_applied), so q, q̇ and the commanded torque are read from it.
+    """
+    sl = slice(0, len(state))
+    idx = state_slices(m)
+    Q, QD, TAU_CMD = state[:, idx["qpos"]], state[:, idx["qvel"]], state[:, idx["ctrl"]]
+    Qm, QDm = Q + plan.noise_q[sl], QD + plan.noise_qd[sl]
+    e, ed = errors(cfg, Q[:, :3], QD[:, :3], plan, sl)
+    e_meas, ed_meas = errors(cfg, Qm[:, :3], QDm[:, :3], plan, sl)
+    arrays = {
+        "t": plan.t[sl],
+        "q": Q,
+        "qd": QD,
+        "q_meas": Qm,
+        "qd_meas": QDm,
+        "q_ref": plan.q_ref[sl],
+        "qd_ref": plan.qd_ref[sl],
+        "e": e,
+        "ed": ed,
+        "e_meas": e_meas,
+        "ed_meas": ed_meas,
+        "tau_cmd": TAU_CMD,
+        "tau": tau,
+        "load": plan.load[sl],
+        "x": pm.forward_kinematics(Q[:, :3]),
+        "x_ref": plan.ref.pos[sl] if cfg.space == "task" else pm.forward_kinematics(plan.q_ref[sl]),
+        "saturated": np.abs(TAU_CMD) > pm.TORQUE_LIMITS[: m.nu],
+        "state": state,
+    }
+    spec = plan.controller
+    meta = {
+        "seed": cfg.seed,
+        "config": to_dict(cfg),
+        "controller": {
+            "name": cfg.controller.name,
+            "label": spec.label,
+            "role": spec.role,
+            "params": to_dict(plan.params),
+            "signals": sorted(signals),
+        },
+        "versions": versions(),
+        "timestep": m.opt.timestep,
+        "integrator": cfg.physics.integrator,
+        "substeps": plan.substeps,
+        "state_spec": STATE_SPEC,
+        **(extra_meta or {}),
+    }
+    return Recording(cfg.name, cfg, arrays, dict(signals), status, message, meta)

@@ -1,0 +1,241 @@
+"""Run episodes: one (:func:`run_episode`) or many at once (:func:`run_batch`), on MuJoCo or on
+the paper's closed form, all through the one loop of :mod:`puma_ismc.episode.loop`.
+
+A batch groups its episodes by what they must share (controller and its non-gain parameters,
+space, physics settings, duration) and runs each group on one ``mujoco.batch.Batch`` with one
+controller instance on (B, 3) arrays, gains as (B, 1) arrays: the same elementwise code as a
+single episode, so a batched episode's arrays equal ``run_episode``'s bit for bit. A user's
+controller without ``batchable = True`` runs one instance per episode inside the batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any, Literal
+
+import mujoco
+import numpy as np
+
+from puma_ismc import paper_model as pm
+from puma_ismc.config import ControllerConfig, EpisodeConfig
+from puma_ismc.controllers import ControlContext
+from puma_ismc.controllers.registry import ControllerSpec, instance_spec
+from puma_ismc.disturbances import ModelVariation, build_plant
+from puma_ismc.episode.loop import run_loop
+from puma_ismc.episode.plan import Plan, plan_episode
+from puma_ismc.episode.plant import prepare_plant, state_slices
+from puma_ismc.episode.recording import EpisodeAborted, Recording, finish
+from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper
+
+Engine = Literal["mujoco", "closed_form"]
+ENGINES = ("mujoco", "closed_form")
+
+
+class BatchModeWarning(UserWarning):
+    """A controller that handles only (3,) arrays runs one instance per episode in a batch."""
+
+
+def make_controller(cfg: EpisodeConfig, plan: Plan, gains: dict | None = None) -> Any:
+    """The controller of ``plan``, bound to the episode (space, control period, limits);
+    ``gains`` (optional) replaces some parameters, e.g. with (B, 1) arrays for a batch."""
+    ctx = ControlContext(cfg.space, cfg.physics.control_period, pm.TORQUE_LIMITS_ARM.copy())
+    return plan.controller.build({**plan.params, **(gains or {})}, ctx)
+
+
+class PerEpisode:
+    """B instances of a controller that handles (3,) arrays only, called row by row so that
+    the batch sees one controller on (B, 3) arrays."""
+
+    def __init__(self, controllers: list[Any]):
+        self.controllers = controllers
+        if all(callable(getattr(c, "signals", None)) for c in controllers):
+            self.signals = self._signals
+
+    def reset(self, shape: tuple[int, ...]) -> None:
+        for c in self.controllers:
+            c.reset(shape[1:])
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        return np.stack([
+            np.asarray(c(t, q[i], qd[i], ref_pos[i], ref_vel[i], ref_acc[i]), float)
+            for i, c in enumerate(self.controllers)
+        ])  # fmt: skip
+
+    def _signals(self) -> dict[str, np.ndarray]:
+        each = [c.signals() for c in self.controllers]
+        return {k: np.stack([np.asarray(s[k]) for s in each]) for k in each[0]}
+
+
+def _freeze(v: Any) -> Any:
+    if isinstance(v, dict):
+        return tuple(sorted((k, _freeze(x)) for k, x in v.items()))
+    if isinstance(v, list | tuple):
+        return tuple(_freeze(x) for x in v)
+    return v
+
+
+def group_key(cfg: EpisodeConfig, plan: Plan) -> tuple:
+    """Episodes with equal keys can share a batch: the same controller class and non-gain
+    parameters (α, switching, …; every parameter of a user's controller), space and physics."""
+    spec = plan.controller
+    gains = spec.gain_names()
+    fixed = {k: v for k, v in plan.params.items() if k not in gains}
+    return (spec.cls, _freeze(fixed), cfg.space, cfg.physics, cfg.duration, cfg.max_qd)
+
+
+def _plants(cfgs: Sequence[EpisodeConfig], model: mujoco.MjModel | None) -> list[mujoco.MjModel]:
+    """One compiled plant per distinct variation (``model``, if given, serves every episode)."""
+    cache: dict = {}
+    models = []
+    for c in cfgs:
+        key = (c.variation.payload_mass, c.variation.mass_scale)
+        if key not in cache:
+            cache[key] = prepare_plant(
+                c, model if model is not None else build_plant(ModelVariation(*key))
+            )
+        models.append(cache[key])
+    return models
+
+
+def _run_group(
+    cfgs: list[EpisodeConfig],
+    plans: list[Plan],
+    models: list[mujoco.MjModel],
+    *,
+    batched: bool,
+    engine: Engine,
+    nthread: int = 0,
+    controller: Any = None,
+    on_step: Callable[[int], None] | None = None,
+) -> list[Recording]:
+    B, spec, p0 = len(cfgs), plans[0].controller, plans[0]
+    if engine == "closed_form":
+        stepper = ClosedFormStepper(models[0], plans, cfgs[0].physics.timestep, batched)
+    elif batched:
+        stepper = BatchStepper(models, plans, nthread)
+    else:
+        stepper = MjDataStepper(models[0], p0)
+    meta: dict = {"engine": engine}
+    if not batched:
+        ctrl = controller if controller is not None else make_controller(cfgs[0], p0)
+        ctrl.reset((3,))
+        rows = {f: getattr(p0, f) for f in ("noise_q", "noise_qd")}
+        ref = p0.ref
+        ref_rows = (ref.pos, ref.vel, ref.acc)
+        neg_load = -p0.load
+    else:
+        if spec.batchable:
+            gains = {g: np.array([[p.params[g]] for p in plans]) for g in spec.gain_names()}
+            ctrl = make_controller(cfgs[0], p0, gains)
+            meta["batch_mode"] = "vectorised"
+        else:
+            ctrl = PerEpisode([make_controller(c, p) for c, p in zip(cfgs, plans, strict=True)])
+            meta["batch_mode"] = "per-episode"
+            warnings.warn(
+                f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
+                f"{B} episodes run one by one inside the batch",
+                BatchModeWarning,
+                stacklevel=3,
+            )
+        ctrl.reset((B, 3))
+
+        def stack(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
+            """(n, B, ...) from each plan's (n, ...) array."""
+            return np.stack([get(p) for p in plans], axis=1)
+
+        rows = {f: stack(lambda p, f=f: getattr(p, f)) for f in ("noise_q", "noise_qd")}
+        ref_rows = tuple(stack(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
+        neg_load = -stack(lambda p: p.load)
+    changes = set().union(*(p.load_changes() for p in plans))
+    res = run_loop(
+        stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load, changes,
+        cfgs[0].max_qd, state_slices(models[0])["ctrl"], on_step,
+    )  # fmt: skip
+    recs = []
+    for i, (cfg, plan) in enumerate(zip(cfgs, plans, strict=True)):
+        k = int(res.k_end[i])
+        sig = {name: buf[i, :k] for name, buf in res.signals.items()}
+        recs.append(
+            finish(cfg, plan, models[i], stepper.state[i, :k], stepper.tau[i, :k], sig,
+                   res.status[i], res.messages[i], meta)
+        )  # fmt: skip
+    if res.exc is not None:
+        raise EpisodeAborted(recs) from res.exc
+    return recs
+
+
+def _check_engine(engine: str) -> None:
+    if engine not in ENGINES:
+        from puma_ismc.exceptions import ConfigError
+
+        raise ConfigError(f"engine = {engine!r}: must be one of {', '.join(ENGINES)}")
+
+
+def run_episode(
+    cfg: EpisodeConfig,
+    model: mujoco.MjModel | None = None,
+    *,
+    controller: Any = None,
+    engine: Engine = "mujoco",
+    on_step: Callable[[int], None] | None = None,
+) -> Recording:
+    """Simulate one episode and return its recording.
+
+    ``model`` (optional): a compiled plant to reuse; it must already carry ``cfg.variation``.
+    ``controller`` (optional): a controller instance to run instead of ``cfg.controller``.
+    ``engine``: "mujoco" or "closed_form" (the paper's eq. 24 with RK4 in numpy).
+    ``on_step(k)``, if given, is called after step k. If the controller or ``on_step`` raises
+    (or Ctrl-C), :class:`EpisodeAborted` carries the steps that completed.
+    """
+    _check_engine(engine)
+    spec: ControllerSpec | None = None
+    if controller is not None:
+        spec = instance_spec(controller)
+        cfg = dataclasses.replace(cfg, controller=ControllerConfig(spec.name, {}))
+    plan = plan_episode(cfg, spec=spec)
+    models = _plants([cfg], model)
+    return _run_group(
+        [cfg], [plan], models, batched=False, engine=engine, controller=controller, on_step=on_step
+    )[0]
+
+
+def run_batch(
+    cfgs: Sequence[EpisodeConfig],
+    *,
+    nthread: int = 0,
+    engine: Engine = "mujoco",
+    progress: Callable[[int], None] | None = None,
+) -> list[Recording]:
+    """Run every episode of ``cfgs``; returns their recordings in the same order.
+
+    ``nthread``: threads of each MuJoCo batch (0: all cores). ``progress(n_done)`` is called as
+    groups finish. Every config is validated before any simulation. If a group raises (or
+    Ctrl-C), :class:`EpisodeAborted` carries the recordings of the finished groups and the
+    steps that completed in the running one.
+    """
+    _check_engine(engine)
+    cfgs = list(cfgs)
+    plans = [plan_episode(c) for c in cfgs]
+    groups: dict[tuple, list[int]] = {}
+    for i, (c, p) in enumerate(zip(cfgs, plans, strict=True)):
+        groups.setdefault(group_key(c, p), []).append(i)
+    out: list[Recording | None] = [None] * len(cfgs)
+    done = 0
+    for idx in groups.values():
+        sub = [cfgs[i] for i in idx]
+        try:
+            recs = _run_group(
+                sub, [plans[i] for i in idx], _plants(sub, None), batched=True, engine=engine,
+                nthread=nthread,
+            )  # fmt: skip
+        except EpisodeAborted as exc:
+            kept = [r for r in out if r is not None] + exc.recordings
+            raise EpisodeAborted(kept) from exc.__cause__
+        for i, r in zip(idx, recs, strict=True):
+            out[i] = r
+        done += len(idx)
+        if progress is not None:
+            progress(done)
+    return out  # type: ignore[return-value]

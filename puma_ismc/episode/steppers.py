@@ -1,0 +1,151 @@
+"""Steppers: the physics behind the one control loop, for one episode or a batch.
+
+A stepper exposes live arrays of the true state and of the inputs the loop writes, records the
+state that goes into each step, steps one control period and records the applied torque:
+
+* ``qpos``, ``qvel`` (rad, rad/s): the true joint state, shape (nq,) for one episode or
+  (B, nq) for a batch; ``ctrl`` (N·m): the commanded torque; ``qfrc`` (N·m): the applied
+  generalised force, −τ_l;
+* ``state`` (B, n, nstate) and ``tau`` (B, n, nu): the recorded rows (B = 1 for one episode);
+* ``advance(k)``: record state row k, step, record the applied torque of step k;
+* ``warnings()``: MuJoCo's bad-state warnings so far, per episode, shape (B,);
+* ``keep(alive)``: from now on, step only the episodes where ``alive`` is True.
+
+:class:`MjDataStepper` runs one ``MjData``, :class:`BatchStepper` a ``mujoco.batch.Batch``,
+and :class:`ClosedFormStepper` integrates the paper's closed form (eq. 24) with RK4 in numpy,
+the way the paper's results would be produced without an engine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from puma_ismc import paper_model as pm
+from puma_ismc.episode.plan import Plan
+from puma_ismc.episode.plant import BAD_STATE_WARNINGS, STATE_SPEC, spec_columns, state_slices
+
+
+class MjDataStepper:
+    """One episode on one ``MjData``."""
+
+    batched = False
+
+    def __init__(self, m: mujoco.MjModel, plan: Plan):
+        d = mujoco.MjData(m)
+        d.qpos[:] = plan.q0
+        d.qvel[:] = plan.qd0
+        mujoco.mj_forward(m, d)
+        self.m, self.d = m, d
+        self.qpos, self.qvel, self.ctrl, self.qfrc = d.qpos, d.qvel, d.ctrl, d.qfrc_applied
+        self.state = np.empty((1, plan.n, mujoco.mj_stateSize(m, STATE_SPEC)))
+        self.tau = np.empty((1, plan.n, m.nu))
+        rows, taus, force = self.state[0], self.tau[0], d.actuator_force
+        get_state, step, substeps = mujoco.mj_getState, mujoco.mj_step, plan.substeps
+        self._warnings = [d.warning[i] for i in BAD_STATE_WARNINGS]
+
+        def advance(k: int) -> None:
+            get_state(m, d, rows[k], STATE_SPEC)
+            step(m, d, substeps)
+            taus[k] = force
+
+        self.advance = advance
+
+    def warnings(self) -> np.ndarray:
+        return np.array([sum(w.number for w in self._warnings)])
+
+    def keep(self, alive: np.ndarray) -> None:
+        """One episode: the loop stops when it ends."""
+
+
+class BatchStepper:
+    """B episodes on one ``mujoco.batch.Batch`` (``nthread`` threads, 0: all cores); the
+    episodes may have different plants of the same sizes (``set_models``)."""
+
+    batched = True
+
+    def __init__(self, models: Sequence[mujoco.MjModel], plans: Sequence[Plan], nthread: int = 0):
+        from mujoco.batch import Batch
+
+        B, m = len(plans), models[0]
+        batch = Batch(m, nsim=B, nthread=nthread)
+        if any(mi is not m for mi in models):
+            batch.set_models(list(models))
+        self.qpos, self.qvel = batch.bind("qpos"), batch.bind("qvel")
+        self.ctrl, self.qfrc = batch.bind("ctrl"), batch.bind("qfrc_applied")
+        self.qpos[:] = np.stack([p.q0 for p in plans])
+        self.qvel[:] = np.stack([p.qd0 for p in plans])
+        batch.forward()
+        self.batch = batch
+        n, substeps = plans[0].n, plans[0].substeps
+        cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
+        self.state = np.empty((B, n, len(cols)))
+        self.tau = np.empty((B, n, m.nu))
+        self._ids: np.ndarray | None = None  # None: every simulation
+        state, force, rows, taus = batch.state, batch.bind("actuator_force"), self.state, self.tau
+
+        def advance(k: int) -> None:
+            rows[:, k] = state[:, cols]
+            batch.step(self._ids, nstep=substeps)
+            taus[:, k] = force
+
+        self.advance = advance
+
+    def warnings(self) -> np.ndarray:
+        return self.batch.warning[:, list(BAD_STATE_WARNINGS), 1].sum(axis=1)
+
+    def keep(self, alive: np.ndarray) -> None:
+        self._ids = None if alive.all() else np.nonzero(alive)[0]
+
+
+class ClosedFormStepper:
+    """The paper's closed form, M(q) q̈ = τ − C(q, q̇)q̇ − G(q) with τ = sat(τ_cmd) + qfrc (eq. 24,
+    τ_l subtracted), integrated with classic RK4 at ``timestep`` in numpy, one episode or a
+    batch (``batched``). Its rows use the MuJoCo state layout of ``m`` (warmstart 0)."""
+
+    def __init__(self, m: mujoco.MjModel, plans: Sequence[Plan], h: float, batched: bool):
+        self.batched = batched
+        q0, qd0 = np.stack([p.q0 for p in plans]), np.stack([p.qd0 for p in plans])
+        if not batched:
+            q0, qd0 = q0[0], qd0[0]
+        self.qpos, self.qvel = q0.astype(float), qd0.astype(float)
+        self.ctrl, self.qfrc = np.zeros_like(self.qpos), np.zeros_like(self.qpos)
+        B, n, substeps = len(plans), plans[0].n, plans[0].substeps
+        self.state = np.zeros((B, n, mujoco.mj_stateSize(m, STATE_SPEC)))
+        self.tau = np.empty((B, n, m.nu))
+        sl = state_slices(m)
+        lim = pm.TORQUE_LIMITS[: m.nu]
+        q, qd = self.qpos, self.qvel
+
+        def acc(q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            """q̈ from eq. 24 (rad/s²), τ net of the load (N·m); (3,) or (B, 3)."""
+            return np.linalg.solve(pm.mass_matrix(q), (tau - pm.bias(q, qd))[..., None])[..., 0]
+
+        def advance(k: int) -> None:
+            row = self.state[:, k]
+            row[:, sl["time"]] = k * substeps * h
+            row[:, sl["qpos"]], row[:, sl["qvel"]] = q, qd
+            row[:, sl["ctrl"]], row[:, sl["qfrc_applied"]] = self.ctrl, self.qfrc
+            tau = np.minimum(np.maximum(self.ctrl, -lim), lim)  # the actuators' ctrlrange
+            self.tau[:, k] = tau
+            net = tau + self.qfrc
+            for _ in range(substeps):
+                k1v, k1a = qd.copy(), acc(q, qd, net)
+                k2v = qd + 0.5 * h * k1a
+                k2a = acc(q + 0.5 * h * k1v, k2v, net)
+                k3v = qd + 0.5 * h * k2a
+                k3a = acc(q + 0.5 * h * k2v, k3v, net)
+                k4v = qd + h * k3a
+                k4a = acc(q + h * k3v, k4v, net)
+                q[...] = q + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+                qd[...] = qd + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+
+        self.advance = advance
+
+    def warnings(self) -> np.ndarray:
+        return np.zeros(self.state.shape[0], int)
+
+    def keep(self, alive: np.ndarray) -> None:
+        """Every episode keeps integrating; the loop cuts the ended ones' rows."""
