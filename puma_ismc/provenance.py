@@ -8,24 +8,29 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+_HERE = Path(__file__).resolve()
+
+
+def _git(*args: str) -> str:
+    return subprocess.run(
+        ["git", "-C", str(_HERE.parent), *args],
+        capture_output=True, text=True, timeout=5, check=True,
+    ).stdout.strip()  # fmt: skip
 
 
 @functools.cache
 def git_revision() -> str:
-    """``git describe``-like revision of the checkout (with ``-dirty``), or "unknown"."""
+    """Revision of the git checkout this package runs from (``-dirty`` with uncommitted changes
+    to tracked files), or "unknown": git missing, no checkout (an installed wheel), or this
+    package's files are not tracked by the repository around them (e.g. a virtualenv inside
+    another checkout), whose revision would say nothing about this code."""
     try:
-        rev = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "--short=12", "HEAD"],
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(
-            ["git", "-C", str(REPO), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-        return rev + ("-dirty" if dirty else "")
+        _git("ls-files", "--error-unmatch", "--", _HERE.name)  # fails unless this file is tracked
+        rev = _git("rev-parse", "--short=12", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+    return rev + ("-dirty" if dirty else "")
 
 
 def _version(dist: str) -> str:
