@@ -15,7 +15,6 @@ from puma_ismc.config import (
 from puma_ismc.episode import ARRAYS, run_batch, run_episode
 
 
-
 def _mixed():
     base = EpisodeConfig(duration=1.5)
     cfgs = [

@@ -82,9 +82,7 @@ def test_applied_torque_never_exceeds_limits(plant, kind):
 
 
 def test_task_space_applied_torque_within_limits_and_starts_on_path(plant):
-    cfg = EpisodeConfig(
-        **TASK, controller=ControllerConfig("ismc/sat"), duration=2.0
-    )
+    cfg = EpisodeConfig(**TASK, controller=ControllerConfig("ismc/sat"), duration=2.0)
     rec = run_episode(cfg, plant)
     assert (np.abs(rec.tau) <= pm.TORQUE_LIMITS[:3]).all()
     np.testing.assert_allclose(rec.x[0], rec.x_ref[0], atol=1e-9)  # IK at x_d(0)
@@ -181,7 +179,11 @@ def test_variation_reaches_the_plant_only():
     rec = run_episode(cfg)
     sel = (rec.t > 4.0) & (rec.t < 5.0)
     offset = (rec.q - rec.q_ref)[sel].mean(axis=0)
-    expected = pm.jacobian(pm.Q_REFERENCE).T @ np.array([0, 0, m * 9.81]) / rec.meta["controller"]["params"]["Kp"]
+    expected = (
+        pm.jacobian(pm.Q_REFERENCE).T
+        @ np.array([0, 0, m * 9.81])
+        / rec.meta["controller"]["params"]["Kp"]
+    )
     np.testing.assert_allclose(offset, expected, rtol=0.10, atol=1e-4)
 
 

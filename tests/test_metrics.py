@@ -1,0 +1,113 @@
+"""Metrics on synthetic signals whose answers are known, and the ISMC's law on known inputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from puma_ismc.config import EpisodeConfig, LoadConfig
+from puma_ismc.controllers.ismc import ISMC
+from puma_ismc.controllers.registry import ControlContext
+from puma_ismc.controllers.switching import switch
+from puma_ismc.episode import Recording
+from puma_ismc.metrics import compute, steady_error
+
+DT = 1e-3
+
+
+def synthetic(e: np.ndarray, tau: np.ndarray | None = None, load_time: float = 5.0) -> Recording:
+    """A joint-space recording whose true error is ``e`` (n, 3)."""
+    n = len(e)
+    t = np.arange(n) * DT
+    zeros = np.zeros((n, 3))
+    cfg = EpisodeConfig(duration=n * DT, load=LoadConfig(time=load_time))
+    arrays = {
+        "t": t, "e": e, "q": zeros, "qd": zeros, "load": zeros,
+        "tau": zeros if tau is None else tau, "saturated": np.zeros((n, 3), bool),
+    }  # fmt: skip
+    meta = {"controller": {"name": "x", "role": "subject", "params": {}}}
+    return Recording("synthetic", cfg, arrays, {}, "ok", "", meta)
+
+
+def decay(e0: np.ndarray, lam: float, n: int = 10_000) -> np.ndarray:
+    t = np.arange(n) * DT
+    return e0[None, :] * np.exp(-lam * t)[:, None]
+
+
+@pytest.mark.parametrize("band, key", [(0.02, "settling_2pct_s"), (0.05, "settling_5pct_s")])
+@pytest.mark.parametrize("lam", [5.0, 12.5])
+def test_exponential_decay_settles_at_ln_one_over_band_over_lambda(band, key, lam):
+    e0 = np.array([0.8, -1.6, 0.8])
+    m = compute(synthetic(decay(e0, lam)))
+    # the first sample inside the band: within one control period of ln(1/band)/λ
+    expected = math.log(1 / band) / lam
+    np.testing.assert_allclose(m[key], expected, atol=DT)
+    assert all(v == 0 for v in m["overshoot_pct"]), "a pure decay never crosses zero"
+
+
+def test_known_overshoot_is_measured():
+    # e = e0 [(1 + a) e^(−λt) − a] starts at e0 and ends at −a e0: an overshoot of 100 a %
+    # (λ = 20 1/s: after the 1.5 s transient window e^(−30) is negligible)
+    a, lam, e0 = 0.07, 20.0, np.array([0.5, -1.0, 2.0])
+    t = np.arange(4000) * DT
+    e = e0[None, :] * ((1 + a) * np.exp(-lam * t) - a)[:, None]
+    m = compute(synthetic(e))
+    np.testing.assert_allclose(m["overshoot_pct"], 100 * a, rtol=1e-9)
+
+
+def test_steady_offset_and_windows():
+    n = 10_000
+    t = np.arange(n) * DT
+    offset = np.array([-0.02, 0.01, 0.005])
+    e = np.where((t >= 5.0)[:, None], offset, 0.0) + 1e-4 * np.sin(2 * np.pi * 50 * t)[:, None]
+    m = compute(synthetic(e))
+    # the last second holds 50 whole periods of the sine: its mean is 0 to rounding
+    np.testing.assert_allclose(m["post_load"]["mean"], offset, atol=1e-12)
+    assert m["steady_post_load"] == pytest.approx(0.02, abs=1e-12)
+    np.testing.assert_allclose(m["pre_load"]["mean"], 0.0, atol=1e-12)
+    # RMS of a sine of amplitude A is A/√2
+    np.testing.assert_allclose(m["pre_load"]["rms"], 1e-4 / math.sqrt(2), rtol=1e-9)
+    assert steady_error(m["pre_load"], moving=True) == pytest.approx(1e-4 / math.sqrt(2))
+
+
+def test_chattering_is_rms_of_torque_steps():
+    n, A = 2000, 3.0
+    tau = A * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None] * np.ones((1, 3))
+    m = compute(synthetic(np.zeros((n, 3)), tau, load_time=100.0))
+    np.testing.assert_allclose(m["chattering_Nm"], 2 * A)  # every step jumps by 2A
+    np.testing.assert_allclose(m["peak_torque_Nm"], A)
+
+
+def test_switching_functions():
+    s = np.array([-10.0, -0.5, 0.0, 0.5, 10.0])
+    np.testing.assert_array_equal(switch("sign", 5.0)(s), [-1, -1, 0, 1, 1])
+    np.testing.assert_array_equal(switch("sat", 5.0)(s), [-1, -0.1, 0, 0.1, 1])
+    np.testing.assert_allclose(switch("tanh", 5.0)(s), np.tanh(s / 5.0))
+    with pytest.raises(ValueError, match="phi"):
+        switch("sat", 0.0)
+    with pytest.raises(ValueError, match="sigmoid"):
+        switch("sigmoid", 1.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("switching", ["sign", "sat", "tanh"])
+def test_ismc_integral_is_forward_euler_of_k2_s_alpha_sgn(switching):
+    # constant e, ė: s = ė + K e is constant, so τ0(k) = k dt K2 |s|^α sgn(s) (eq. 10, τ0(0) = 0)
+    # and τ(k) = −K0 s − K1 |s|^α sgn(s) − τ0(k)
+    p = dict(K0=60.0, K1=50.0, K2=200.0, K=5.0, alpha=0.5, switching=switching, phi=5.0)
+    c = ISMC(**p)
+    c.bind(ControlContext("joint", 2e-3))
+    c.reset((3,))
+    e, ed = np.array([0.1, -0.2, 0.0]), np.array([0.3, 0.1, -0.4])
+    s = ed + p["K"] * e
+    w = np.abs(s) ** p["alpha"] * switch(switching, p["phi"])(s)
+    q_ref = np.array([0.5, 0.5, 0.5])
+    for k in range(5):
+        tau = c(k * 2e-3, q_ref + e, ed, q_ref, np.zeros(3), np.zeros(3))
+        tau0 = k * 2e-3 * p["K2"] * w
+        np.testing.assert_allclose(c.signals()["tau0"], tau0, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(tau, -p["K0"] * s - p["K1"] * w - tau0, rtol=1e-12)
+    np.testing.assert_allclose(c.signals()["s"], s)
+    # the law subtracts τ0 and τ0 grows along sgn(s): the integral pushes against s
+    assert np.all(np.sign(c.signals()["tau0"]) == np.sign(w))

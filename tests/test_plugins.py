@@ -1,0 +1,210 @@
+"""Controllers as plug-ins: the registry, users' classes by import path, bad plug-ins."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from puma_ismc import (
+    ConfigError,
+    Controller,
+    EpisodeConfig,
+    PluginError,
+    run_batch,
+    run_episode,
+)
+from puma_ismc.config import ControllerConfig, LoadConfig, NoiseConfig
+from puma_ismc.controllers import registered, resolve
+from puma_ismc.episode import ARRAYS
+from puma_ismc.episode.runner import BatchModeWarning
+
+REPO = Path(__file__).resolve().parent.parent
+QUIET = NoiseConfig(enabled=False)
+
+#: A user's PD plus gravity, written outside the package, (3,) arrays only, with a signal.
+USER_PD = textwrap.dedent(
+    """
+    import numpy as np
+    from puma_ismc import paper_model as pm
+
+    class MyPD:
+        def __init__(self, Kp=500.0, Kd=100.0):
+            self.Kp, self.Kd = Kp, Kd
+
+        def reset(self, shape):
+            assert shape == (3,), shape
+            self.u_p = np.zeros(3)
+
+        def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+            self.u_p = -self.Kp * (q - ref_pos)
+            return self.u_p - self.Kd * (qd - ref_vel) + pm.gravity(q)
+
+        def signals(self):
+            return {"u_p": self.u_p}
+    """
+)
+
+
+@pytest.fixture
+def user_module(tmp_path, monkeypatch):
+    (tmp_path / "my_pd.py").write_text(USER_PD)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return tmp_path
+
+
+def test_every_builtin_is_registered_with_typed_parameters():
+    reg = registered()
+    assert {"pd_gravity", "ismc", "computed_torque"} <= set(reg)
+    for e in reg.values():
+        for f in dataclasses.fields(e.params):
+            assert "unit" in f.metadata and "doc" in f.metadata, (e.name, f.name)
+    assert set(reg["ismc"].variants) == {"sat", "sign", "tanh"}
+
+
+def test_controllers_listing_shows_parameters_units_and_defaults():
+    p = subprocess.run(
+        [sys.executable, "-m", "puma_ismc.controllers"], capture_output=True, text=True, check=True
+    )
+    for words in ("pd_gravity", "ismc/sat", "K2", "200.0 (task 2000.0)", "N·m/rad", "1/s²"):
+        assert words in p.stdout, words
+
+
+def test_user_pd_from_a_file_outside_the_repo_keeps_the_offset(tmp_path):
+    # The Done-when of the open-harness issue: a PD plus gravity written by a user, selected
+    # by import path on the command line, shows the offset −τ_l/Kp under load (eq. 9 with the
+    # load: Kp e = −τ_l). Noise off; the last second starts 2 s after the load, when the
+    # transient (pole Kp/Kd = 5 1/s) is down to e^-10, and the MJCF's G differs from the
+    # closed form by ≤ 0.01 N·m (→ 2e-5 rad = 0.1 %): 5 % is a loose bound.
+    (tmp_path / "my_pd.py").write_text(USER_PD)
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable, "-m", "experiments.joint_space", "--controller", "my_pd:MyPD",
+        "--set", "controllers=['ismc/sat']", "--set", "references=['constant']",
+        "--set", "duration=8.0", "--set", "noise.enabled=false", "--no-serve", "--out", str(out),
+    ]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert p.returncode == 0, p.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    m = metrics["constant-MyPD"]
+    assert m["controller"] == "my_pd:MyPD" and m["signals"] == ["u_p"]
+    offset = np.asarray(m["metrics"]["post_load"]["mean"])
+    np.testing.assert_allclose(offset, -np.array([10.0, 10.0, 10.0]) / 500.0, rtol=0.05)
+    assert "MyPD" in (out / "report.md").read_text()
+    npz = np.load(out / "constant-MyPD.npz")
+    assert npz["signal.u_p"].shape == (8000, 3)
+    assert (out / "constant-MyPD.mcap").stat().st_size > 0
+
+
+def test_instance_runs_directly_and_matches_its_import_path(user_module):
+    import my_pd
+
+    cfg = EpisodeConfig(duration=1.0, noise=QUIET)
+    a = run_episode(cfg, controller=my_pd.MyPD())
+    b = run_episode(dataclasses.replace(cfg, controller=ControllerConfig("my_pd:MyPD")))
+    assert isinstance(my_pd.MyPD(), Controller)
+    assert a.config.controller.name == "my_pd:MyPD"
+    for k in ARRAYS:
+        np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=k)
+    np.testing.assert_array_equal(a.signals["u_p"], b.signals["u_p"])
+
+
+def test_a_3_only_controller_runs_episode_by_episode_in_a_batch(user_module):
+    cfgs = [
+        EpisodeConfig(name=f"e{i}", duration=0.5, seed=i, controller=ControllerConfig("my_pd:MyPD"))
+        for i in range(3)
+    ]
+    with pytest.warns(BatchModeWarning, match="one by one"):
+        recs = run_batch(cfgs)
+    for cfg, r in zip(cfgs, recs, strict=True):
+        s = run_episode(cfg)
+        assert r.meta["batch_mode"] == "per-episode"
+        for k in ARRAYS:
+            np.testing.assert_array_equal(r.arrays[k], s.arrays[k], err_msg=k)
+        np.testing.assert_array_equal(r.signals["u_p"], s.signals["u_p"])
+
+
+def test_builtins_run_vectorised_in_a_batch():
+    cfgs = [EpisodeConfig(name=f"e{i}", duration=0.2, seed=i) for i in range(2)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BatchModeWarning)
+        recs = run_batch(cfgs)
+    assert all(r.meta["batch_mode"] == "vectorised" for r in recs)
+
+
+@pytest.mark.parametrize(
+    "name, params, words",
+    [
+        ("nowhere_mod:X", {}, ["cannot import module 'nowhere_mod'", "PYTHONPATH"]),
+        ("my_pd:Nope", {}, ["has no 'Nope'", "MyPD"]),
+        ("my_pd:np", {}, ["not a class"]),
+        ("my_pd:MyPD", {"Ki": 3.0}, ["MyPD", "Ki", "takes: Kp, Kd"]),
+        ("ismc/sat", {"K7": 1.0}, ["unknown key controller.params.K7", "K0"]),
+        ("lqr", {}, ["'lqr' is unknown", "pd_gravity"]),
+        ("missing.py:C", {}, ["file not found"]),
+    ],
+)
+def test_bad_plugins_fail_before_the_episode(user_module, name, params, words):
+    cfg = EpisodeConfig(duration=0.1, controller=ControllerConfig(name, params))
+    with pytest.raises(ConfigError) as exc:  # PluginError is a ConfigError
+        run_episode(cfg)
+    for w in words:
+        assert w in str(exc.value), (w, str(exc.value))
+
+
+def test_an_object_without_reset_is_refused():
+    class NoReset:
+        def __call__(self, *a):
+            return np.zeros(3)
+
+    with pytest.raises(PluginError, match="has no reset"):
+        run_episode(EpisodeConfig(duration=0.1), controller=NoReset())
+
+
+class _Bad:
+    """Returns a bad torque from step ``at`` on."""
+
+    def __init__(self, kind: str, at: int):
+        self.kind, self.at, self.k = kind, at, 0
+
+    def reset(self, shape):
+        self.k = 0
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        self.k += 1
+        if self.k - 1 < self.at:
+            return np.zeros(3)
+        return np.zeros(2) if self.kind == "shape" else np.array([0.0, np.nan, 0.0])
+
+
+@pytest.mark.parametrize("kind, at", [("shape", 0), ("nan", 0), ("nan", 37)])
+def test_a_bad_torque_ends_the_episode_with_error_at_its_step(kind, at):
+    rec = run_episode(EpisodeConfig(duration=0.2), controller=_Bad(kind, at))
+    assert rec.status == "error" and f"(step {at})" in rec.message
+    assert len(rec.t) == at  # the steps before the bad one are kept
+    assert ("shape (2,)" in rec.message) if kind == "shape" else ("non-finite" in rec.message)
+
+
+def test_a_bad_torque_in_a_batch_ends_only_its_episode(user_module):
+    # a huge load makes MuJoCo's state blow up in one episode: that one diverges, not errors
+    ok = EpisodeConfig(name="ok", duration=0.3)
+    wild = dataclasses.replace(
+        ok, name="wild", load=LoadConfig(time=0.0, torque=(1e9, 1e9, 1e9)), max_qd=50.0
+    )
+    a, b = run_batch([ok, wild])
+    assert a.status == "ok" and len(a.t) == 300
+    assert b.status == "diverged"
+
+
+def test_resolve_names_variants_and_roles():
+    assert resolve("ismc/sign").preset == {"switching": "sign"}
+    assert resolve("pd_gravity").role == "baseline"
+    assert resolve("computed_torque").role == "reference"
+    assert not resolve("computed_torque").supports("task")
