@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from puma_ismc import logs, scene
+from puma_ismc import logs
 from puma_ismc.config import (
     ControllerConfig,
     EpisodeConfig,
@@ -30,6 +30,9 @@ from puma_ismc.config import (
     to_dict,
 )
 from puma_ismc.episode import prepare_plant, run_episode
+from puma_ismc.logs import writer
+from puma_ismc.viewers import geometry
+from puma_ismc.viewers.live import LiveStreamer
 
 ROW_ARRAYS = (
     "t", "q", "qd", "tau", "e", "s", "tau_cmd", "tau0", "load", "saturated", "q_ref", "qd_ref",
@@ -83,10 +86,10 @@ def test_round_trip_task_space_with_payload(task_rec, tmp_path):
     ep = logs.read_episode(logs.write_mcap(task_rec, tmp_path / "task.mcap"))
     assert_same_arrays(ep.arrays, task_rec.arrays)
     plant = prepare_plant(task_rec.config)
-    assert scene.model_difference(ep.model(), plant) == ""  # the MJB is the exact plant
+    assert geometry.model_difference(ep.model(), plant) == ""  # the MJB is the exact plant
     xml_model = mujoco.MjModel.from_xml_string(ep.model_xml)
     assert "payload" in ep.model_xml
-    assert scene.model_difference(xml_model, plant, rtol=1e-5, atol=1e-6) == ""
+    assert geometry.model_difference(xml_model, plant, rtol=1e-5, atol=1e-6) == ""
 
 
 def test_log_times_are_simulated_time(rec, written):
@@ -106,7 +109,7 @@ def test_log_times_are_simulated_time(rec, written):
 def test_tf_replays_recorded_states(rec, written):
     ep = logs.read_episode(written)
     m = prepare_plant(rec.config)
-    assert ep.tf.frames == tuple(scene.body_names(m))
+    assert ep.tf.frames == tuple(geometry.body_names(m))
     d = mujoco.MjData(m)
     for i, k in enumerate(range(0, len(rec.t), 10)):
         mujoco.mj_setState(m, d, rec.state[k], rec.meta["state_spec"])
@@ -117,7 +120,7 @@ def test_tf_replays_recorded_states(rec, written):
     # the base carries eq. 25's frame: world = p + R x for the wrist centre
     R = np.diag([1.0, -1.0, -1.0])
     np.testing.assert_allclose(
-        scene.to_world(m, rec.x[:1]), (np.array([0, 0, 0.6718]) + R @ rec.x[0])[None]
+        geometry.to_world(m, rec.x[:1]), (np.array([0, 0, 0.6718]) + R @ rec.x[0])[None]
     )
 
 
@@ -184,7 +187,7 @@ def test_scene_update(rec, written):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         [(_, _, _, update)] = list(reader.iter_decoded_messages(topics=["/scene"]))
     ents = {e.id: e for e in update.entities}
-    geoms = scene.visual_geoms(m)
+    geoms = geometry.visual_geoms(m)
     bodies = {g.body for g in geoms}
     assert {f"body/{b}" for b in bodies} | {"reference_path", "path"} == set(ents)
     for b in bodies:
@@ -201,12 +204,12 @@ def test_scene_update(rec, written):
     assert (cyl.size.x, cyl.size.z) == (2 * upper.size[0], 2 * upper.size[1])
     ref = ents["reference_path"]  # constant reference: a marker at the target
     assert ref.frame_id == "world" and not ref.lines
-    target = scene.to_world(m, rec.x_ref[:1])[0]
+    target = geometry.to_world(m, rec.x_ref[:1])[0]
     p = ref.spheres[0].pose.position
     np.testing.assert_allclose((p.x, p.y, p.z), target)
     actual = ents["path"].lines[0]
     pts = np.array([(q.x, q.y, q.z) for q in actual.points])
-    np.testing.assert_allclose(pts, scene.downsample_path(scene.to_world(m, rec.x)))
+    np.testing.assert_allclose(pts, geometry.downsample_path(geometry.to_world(m, rec.x)))
 
 
 def test_scene_reference_circle_is_a_line(task_rec, tmp_path):
@@ -217,10 +220,10 @@ def test_scene_reference_circle_is_a_line(task_rec, tmp_path):
     ref = next(e for e in update.entities if e.id == "reference_path")
     pts = np.array([(q.x, q.y, q.z) for q in ref.lines[0].points])
     m = prepare_plant(task_rec.config)
-    np.testing.assert_allclose(pts, scene.to_world(m, task_rec.x_ref))  # 600 rows: all kept
+    np.testing.assert_allclose(pts, geometry.to_world(m, task_rec.x_ref))  # 600 rows: all kept
     # an arc of the configured circle: horizontal, radius 0.1 m about the centre in world
     ref_cfg = task_rec.config.reference
-    centre = scene.to_world(m, np.array([ref_cfg.center]))[0]
+    centre = geometry.to_world(m, np.array([ref_cfg.center]))[0]
     assert np.ptp(pts[:, 2]) < 1e-12
     np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=1), ref_cfg.radius, rtol=1e-12)
 
@@ -301,7 +304,7 @@ def test_error_midway_leaves_a_finalized_readable_file(rec, tmp_path, monkeypatc
                 raise RuntimeError("boom at message 2000")
             yield item
 
-    monkeypatch.setattr(logs, "iter_messages", failing)
+    monkeypatch.setattr(writer, "iter_messages", failing)
     p = tmp_path / "fail.mcap"
     with pytest.raises(RuntimeError, match="boom"):
         logs.write_mcap(rec, p, chunk_size=16 * 1024)
@@ -331,8 +334,6 @@ def test_committed_layout_is_generated():
 
 def test_live_stream_advertises_and_sends_the_episode(rec):
     from websockets.sync.client import connect
-
-    from puma_ismc.live import LiveStreamer
 
     short = run_episode(EpisodeConfig(duration=0.5, seed=1))
     with LiveStreamer(short, port=0, wait_for_subscriber=10.0) as live:

@@ -12,9 +12,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from puma_ismc import logs, replay, scene
+from puma_ismc import logs, replay
 from puma_ismc.config import EpisodeConfig, ReferenceConfig
 from puma_ismc.episode import prepare_plant, run_episode
+from puma_ismc.exceptions import ReplayError
+from puma_ismc.viewers import geometry
+from puma_ismc.viewers.html import SceneRecorder, write_html
+from puma_ismc.viewers.meshcat_draw import ROOT, body_path, draw, meshcat
+from puma_ismc.viewers.replay_scene import build_replay
+from puma_ismc.viewers.server import DEFAULT_PORT, MeshcatServer, serve
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
@@ -46,13 +52,13 @@ def mcap(rec, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def rs(mcap):
-    return replay.build_replay(mcap)
+    return build_replay(mcap)
 
 
 def test_replay_from_file_equals_replay_from_recording(rec, mcap, rs):
-    direct = replay.build_replay(rec)
+    direct = build_replay(rec)
     assert rs.fps == direct.fps == 50.0
-    assert rs.bodies == direct.bodies == tuple(scene.body_names(prepare_plant(rec.config)))
+    assert rs.bodies == direct.bodies == tuple(geometry.body_names(prepare_plant(rec.config)))
     assert len(rs.times) == int(2.0 * 50)  # 0 … 1.98 s
     np.testing.assert_array_equal(rs.times, direct.times)
     # /tf is every 10th row, the recording every row: frame k is row 20 k either way
@@ -64,20 +70,32 @@ def test_replay_from_file_equals_replay_from_recording(rec, mcap, rs):
 
 
 def test_fps_is_capped(rec):
-    with pytest.raises(replay.ReplayError, match="fps"):
-        replay.build_replay(rec, fps=120)
-    assert replay.build_replay(rec, fps=25).positions.shape[0] == 50
+    with pytest.raises(ReplayError, match="fps"):
+        build_replay(rec, fps=120)
+    assert build_replay(rec, fps=25).positions.shape[0] == 50
+
+
+def test_replay_and_live_modules_keep_their_library_names():
+    """experiments/common.py uses these through ``puma_ismc.replay`` and ``puma_ismc.live``."""
+    from puma_ismc import live
+    from puma_ismc.viewers import live as viewers_live
+
+    assert replay.build_replay is build_replay and replay.write_html is write_html
+    assert replay.serve is serve and replay.MeshcatServer is MeshcatServer
+    assert replay.ReplayError is ReplayError and replay.serve_forever and replay.ReplayScene
+    assert live.stream_live is viewers_live.stream_live
+    assert live.LiveStreamer is viewers_live.LiveStreamer
 
 
 def test_static_html_is_self_contained(rs, tmp_path):
-    p = replay.write_html(rs, tmp_path / "out" / "replay.html")
+    p = write_html(rs, tmp_path / "out" / "replay.html")
     html = p.read_text()
     assert "new MeshCat.Viewer" in html
     assert "<script src" not in html and "<link" not in html  # nothing to fetch
     assert 0.8e6 < len(html) < 5e6
-    rec = replay.SceneRecorder()
-    replay.draw(replay.meshcat.Visualizer(window=rec), rs)
-    assert rec.tree["meshcat"][replay.ROOT]["bodies"]["link2"]["upper_arm"].object is not None
+    rec = SceneRecorder()
+    draw(meshcat.Visualizer(window=rec), rs)
+    assert rec.tree["meshcat"][ROOT]["bodies"]["link2"]["upper_arm"].object is not None
     assert rec.tree.animation is not None
 
 
@@ -171,7 +189,7 @@ def connects(host: str, port: int) -> bool:
 
 @pytest.fixture(scope="module")
 def server(rs):
-    with replay.serve(rs, port=0) as srv:
+    with serve(rs, port=0) as srv:
         yield srv
 
 
@@ -191,24 +209,24 @@ def test_explicit_port_in_use_is_an_error(rs):
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        with pytest.raises(replay.ReplayError, match="before it was ready"):
-            replay.MeshcatServer(port).start()
+        with pytest.raises(ReplayError, match="before it was ready"):
+            MeshcatServer(port).start()
 
 
 def test_default_port_falls_back_when_7000_is_taken():
     with socket.socket() as busy:
         try:
-            busy.bind(("127.0.0.1", replay.DEFAULT_PORT))
+            busy.bind(("127.0.0.1", DEFAULT_PORT))
             busy.listen()
         except OSError:
             pass  # something else holds 7000: the server must still start elsewhere
-        with replay.MeshcatServer() as srv:
-            assert srv.port != replay.DEFAULT_PORT
+        with MeshcatServer() as srv:
+            assert srv.port != DEFAULT_PORT
             assert connects("127.0.0.1", srv.port)
 
 
 def test_stop_kills_the_server(rs):
-    srv = replay.serve(rs, port=0)
+    srv = serve(rs, port=0)
     proc, port = srv.proc, srv.port
     srv.stop()
     assert proc.poll() is not None
@@ -292,7 +310,7 @@ def check_page(browser, url: str, rec, rs) -> None:
     try:
         page.goto(url)
         page.wait_for_function(LOADED_JS, arg=list(LINKS), timeout=20_000)
-        paths = [["meshcat", *replay.body_path(b)] for b in LINKS]
+        paths = [["meshcat", *body_path(b)] for b in LINKS]
         first = [page.evaluate(POSE_JS, p) for p in paths]
         page.wait_for_timeout(600)
         second = [page.evaluate(POSE_JS, p) for p in paths]
@@ -309,9 +327,7 @@ def check_page(browser, url: str, rec, rs) -> None:
         mujoco.mj_setState(m, d, rec.state[row], rec.meta["state_spec"])
         mujoco.mj_kinematics(m, d)
         moving = [g for g in rs.geoms if g.body in LINKS]
-        got = page.evaluate(
-            WORLD_JS, [["meshcat", *replay.body_path(g.body), g.name] for g in moving]
-        )
+        got = page.evaluate(WORLD_JS, [["meshcat", *body_path(g.body), g.name] for g in moving])
         want = [d.geom_xpos[m.geom(g.name).id] for g in moving]
         np.testing.assert_allclose(got, want, atol=1e-4)
         assert errors == []
@@ -326,7 +342,7 @@ def test_served_replay_animates_in_chromium(browser, server, rec, rs):
 
 @pytest.mark.browser
 def test_static_html_animates_in_chromium(browser, rec, rs, tmp_path):
-    page = replay.write_html(rs, tmp_path / "replay.html")
+    page = write_html(rs, tmp_path / "replay.html")
     t0 = time.monotonic()
     check_page(browser, page.resolve().as_uri(), rec, rs)
     assert time.monotonic() - t0 < 30

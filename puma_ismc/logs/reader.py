@@ -1,0 +1,326 @@
+"""Reading an episode log back: :func:`read_episode` → :class:`LoggedEpisode` (arrays, /tf, events).
+
+A missing, non-MCAP or foreign file raises :class:`~puma_ismc.exceptions.LogError` naming the
+file; a truncated file (writer killed) is scanned record by record and yields its complete
+chunks with a ``UserWarning``. JSON ``null`` (a non-finite value on write) reads back as NaN.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from foxglove.messages import LogLevel
+
+from puma_ismc.episode import ArraysByName
+from puma_ismc.exceptions import LogError
+from puma_ismc.logs.events import Event
+from puma_ismc.logs.schemas import (
+    JSON_FIELDS,
+    META_EPISODE,
+    META_ERROR,
+    META_VERSIONS,
+    ROW_TOPICS,
+    TOPICS,
+)
+
+
+@dataclass
+class TfTrack:
+    """Body poses from ``/tf``: ``times`` (n,) s; ``positions`` (n, nframes, 3) m and
+    ``quaternions`` (n, nframes, 4) (w, x, y, z), world frame, in the order of ``frames``."""
+
+    times: np.ndarray
+    frames: tuple[str, ...]
+    positions: np.ndarray
+    quaternions: np.ndarray
+
+
+@dataclass
+class LoggedEpisode(ArraysByName):
+    """An episode read back from an MCAP file.
+
+    ``arrays`` has t, q, qd, tau, e, s, tau_cmd, tau0, load, saturated, q_ref, qd_ref, x, x_ref,
+    q_meas, qd_meas (float64, ``saturated`` bool), one row per control step, as in the
+    :class:`~puma_ismc.episode.Recording`; ``rec.q`` style access works too. ``complete`` is
+    False for a truncated file or one whose writer failed (then the arrays are a prefix).
+    """
+
+    path: Path
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    tf: TfTrack
+    events: list[Event] = field(default_factory=list)
+    complete: bool = True
+
+    @property
+    def info(self) -> dict[str, str]:
+        """The ``puma_ismc.episode`` metadata record (str → str)."""
+        return self.metadata.get(META_EPISODE, {})
+
+    @property
+    def config(self) -> dict:
+        """The episode config as plain data (``config.from_dict`` rebuilds the dataclass)."""
+        text = self.info.get("config")
+        return json.loads(text) if text else {}
+
+    @property
+    def versions(self) -> dict[str, str]:
+        return self.metadata.get(META_VERSIONS, {})
+
+    @property
+    def status(self) -> str:
+        return self.info.get("status", "unknown")
+
+    @property
+    def message(self) -> str:
+        return self.info.get("message", "")
+
+    @property
+    def seed(self) -> int | None:
+        s = self.info.get("seed")
+        return int(s) if s not in (None, "") else None
+
+    @property
+    def name(self) -> str:
+        return self.info.get("name", self.path.stem)
+
+    @property
+    def model_xml(self) -> str:
+        """The attached plant MJCF; raises :class:`LogError` when the file has none."""
+        data = self.attachments.get("model.xml")
+        if data is None:
+            raise LogError(f"{self.path}: no model.xml attachment")
+        return data.decode()
+
+    def model(self) -> mujoco.MjModel:
+        """The plant: the exact ``model.mjb`` when this MuJoCo can load it, else ``model.xml``."""
+        mjb = self.attachments.get("model.mjb")
+        if mjb is not None:
+            try:
+                return mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": mjb})
+            except Exception:  # another MuJoCo version: fall back to the XML
+                pass
+        try:
+            return mujoco.MjModel.from_xml_string(self.model_xml)
+        except LogError:
+            raise
+        except Exception as exc:
+            raise LogError(f"{self.path}: attached model.xml does not compile: {exc}") from exc
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class _Raw:
+    schemas: dict[int, Any] = field(default_factory=dict)
+    channels: dict[int, Any] = field(default_factory=dict)
+    messages: list[tuple[int, int, bytes]] = field(default_factory=list)  # channel, log_time, data
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    problem: str = ""  # why the file could not be read to its end
+
+
+def _read_indexed(f: Any) -> _Raw:
+    from mcap.reader import SeekingReader
+
+    reader = SeekingReader(f)
+    summary = reader.get_summary()
+    if summary is None:
+        raise LogError("no summary section")
+    raw = _Raw(schemas=dict(summary.schemas), channels=dict(summary.channels))
+    for _, channel, msg in reader.iter_messages(log_time_order=False):
+        raw.messages.append((channel.id, msg.log_time, msg.data))
+    for md in reader.iter_metadata():
+        raw.metadata[md.name] = dict(md.metadata)
+    for at in reader.iter_attachments():
+        raw.attachments[at.name] = bytes(at.data)
+    return raw
+
+
+def _read_stream(f: Any) -> _Raw:
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    raw = _Raw()
+    f.seek(0)
+    try:
+        for r in StreamReader(f, skip_magic=False).records:
+            if isinstance(r, Message):
+                raw.messages.append((r.channel_id, r.log_time, r.data))
+            elif isinstance(r, Channel):
+                raw.channels[r.id] = r
+            elif isinstance(r, Schema):
+                raw.schemas[r.id] = r
+            elif isinstance(r, Metadata):
+                raw.metadata[r.name] = dict(r.metadata)
+            elif isinstance(r, Attachment):
+                raw.attachments[r.name] = bytes(r.data)
+            elif isinstance(r, Footer):
+                break
+        else:
+            raw.problem = "ends without a footer"
+    except Exception as exc:  # a partial record at the cut: keep what was complete
+        raw.problem = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return raw
+
+
+def _scan(path: Path) -> _Raw:
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    if not path.is_file():
+        raise LogError(f"{path}: not a regular file")
+    with open(path, "rb") as f:
+        head = f.read(len(_MAGIC))
+        if len(head) == 0:
+            raise LogError(f"{path}: empty file, not an MCAP file")
+        if head != _MAGIC:
+            raise LogError(f"{path}: not an MCAP file (bad magic {head[:8]!r})")
+        f.seek(0)
+        try:
+            return _read_indexed(f)
+        except Exception as exc:
+            indexed_problem = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raw = _read_stream(f)
+    if not raw.problem:
+        raw.problem = f"unindexed ({indexed_problem})"
+        return raw
+    warnings.warn(
+        f"{path}: truncated or unfinished MCAP ({raw.problem}); read the "
+        f"{len(raw.messages)} messages of its complete chunks",
+        stacklevel=3,
+    )
+    raw.problem = "truncated: " + raw.problem
+    return raw
+
+
+def _decoder(path: Path, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+    if channel.message_encoding == "json":
+        return json.loads
+    if channel.message_encoding == "protobuf":
+        from mcap_protobuf.decoder import DecoderFactory
+
+        dec = DecoderFactory().decoder_for(channel.message_encoding, schema)
+        if dec is not None:
+            return dec
+    raise LogError(
+        f"{path}: channel {channel.topic} has unsupported encoding {channel.message_encoding!r}"
+    )
+
+
+def _float_array(rows: list, width: int | None = None) -> np.ndarray:
+    a = np.array(rows, dtype=float)  # JSON null (non-finite on write) → NaN
+    if width is not None and a.size == 0:
+        a = a.reshape(0, width)
+    return a
+
+
+def read_episode(path: str | Path) -> LoggedEpisode:
+    """Read an episode log written by :func:`~puma_ismc.logs.writer.write_mcap` into arrays.
+
+    Raises :class:`LogError` naming the file for a missing file, a file that is not MCAP, or an
+    MCAP without this package's channels (the message lists the missing ones). A truncated file
+    (writer killed) is read with a ``UserWarning`` up to its last complete chunk; the arrays then
+    hold the rows every row channel has (a common prefix).
+    """
+    path = Path(path)
+    raw = _scan(path)
+    topics = {c.topic: cid for cid, c in raw.channels.items()}
+    missing = [t for t in TOPICS if t not in topics and t != "/events"]
+    if missing:
+        if not raw.messages and raw.problem.startswith("truncated"):
+            raise LogError(f"{path}: truncated before the first complete chunk; no messages")
+        raise LogError(
+            f"{path}: not a puma_ismc episode log; missing channels: {', '.join(missing)}"
+        )
+    by_channel: dict[int, list[tuple[int, bytes]]] = {cid: [] for cid in raw.channels}
+    for cid, t_ns, data in raw.messages:
+        by_channel.setdefault(cid, []).append((t_ns, data))
+
+    def decoded(topic: str) -> tuple[list[int], list[Any]]:
+        cid = topics[topic]
+        ch = raw.channels[cid]
+        dec = _decoder(path, raw.schemas.get(ch.schema_id), ch)
+        items = by_channel[cid]
+        try:
+            return [t for t, _ in items], [dec(d) for _, d in items]
+        except Exception as exc:
+            raise LogError(f"{path}: cannot decode a {topic} message: {exc}") from exc
+
+    info = raw.metadata.get(META_EPISODE, {})
+    rows: dict[str, tuple[list[int], list[Any]]] = {t: decoded(t) for t in ROW_TOPICS}
+    n = min(len(v[0]) for v in rows.values())
+    counts = {t: len(v[0]) for t, v in rows.items()}
+    complete = not raw.problem.startswith("truncated") and META_ERROR not in raw.metadata
+    if META_ERROR in raw.metadata:
+        err = raw.metadata[META_ERROR].get("error", "")
+        warnings.warn(f"{path}: the writer stopped early ({err}); read {n} rows", stacklevel=2)
+    elif complete and len(set(counts.values())) > 1:
+        raise LogError(f"{path}: row channels have different message counts: {counts}")
+    times = rows["/control"][0][:n]
+    for t, (ts, _) in rows.items():
+        if ts[:n] != times:
+            raise LogError(f"{path}: {t} is not aligned with /control in log time")
+
+    arrays: dict[str, np.ndarray] = {}
+    js = rows["/joint_states"][1][:n]
+    nj = len(js[0].joints) if js else len(info.get("joints", "").split(",") or [])
+    arrays["q"] = _float_array([[j.position for j in m.joints] for m in js], nj)
+    arrays["qd"] = _float_array([[j.velocity for j in m.joints] for m in js], nj)
+    arrays["tau_joint_states"] = _float_array([[j.effort for j in m.joints] for m in js], nj)
+    for topic, names in JSON_FIELDS.items():
+        msgs = rows[topic][1][:n]
+        for k in names:
+            col = [msg[k] for msg in msgs]
+            if k == "saturated":
+                arrays[k] = (
+                    np.array(col, dtype=bool).reshape(n, -1) if n else np.zeros((0, nj), bool)
+                )
+            elif k == "t":
+                arrays[k] = _float_array(col)
+            else:
+                arrays[k] = _float_array(col, nj)
+    del arrays["tau_joint_states"]  # the same numbers as /control.tau
+
+    tf_times, tf_msgs = decoded("/tf")
+    frames = tuple(tr.child_frame_id for tr in tf_msgs[0].transforms) if tf_msgs else ()
+    pos = np.array(
+        [
+            [(tr.translation.x, tr.translation.y, tr.translation.z) for tr in m.transforms]
+            for m in tf_msgs
+        ]
+    ).reshape(len(tf_msgs), len(frames), 3)
+    quat = np.array(
+        [
+            [(tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z) for tr in m.transforms]
+            for m in tf_msgs
+        ]
+    ).reshape(len(tf_msgs), len(frames), 4)
+    tf = TfTrack(np.array(tf_times, dtype=np.int64) / 1e9, frames, pos, quat)
+
+    ev_times, ev_msgs = decoded("/events") if "/events" in topics else ([], [])
+    level_names = {
+        int(v.value): v.name
+        for v in (LogLevel.Debug, LogLevel.Info, LogLevel.Warning, LogLevel.Error, LogLevel.Fatal)
+    }
+    events = [
+        Event(t / 1e9, level_names.get(int(msg.level), str(msg.level)), msg.message)
+        for t, msg in zip(ev_times, ev_msgs, strict=True)
+    ]
+    return LoggedEpisode(
+        path=path,
+        arrays=arrays,
+        metadata=raw.metadata,
+        attachments=raw.attachments,
+        tf=tf,
+        events=events,
+        complete=complete,
+    )

@@ -1,0 +1,126 @@
+"""Writing an episode log: :func:`write_mcap` (zstd chunks, metadata, attachments).
+
+Metadata ``puma_ismc.episode`` holds the status, seed and the full config (JSON);
+``puma_ismc.versions`` the library versions and git revision. Attachments: ``model.xml`` (the
+plant as MJCF, 6 significant digits), ``model.mjb`` (the exact compiled plant, for this MuJoCo
+version) and the config (``config.toml`` when given, else ``config.json``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from pathlib import Path
+
+import foxglove
+import mujoco
+import numpy as np
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+from puma_ismc.config import to_dict
+from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
+from puma_ismc.exceptions import LogError
+from puma_ismc.logs.messages import iter_messages
+from puma_ismc.logs.schemas import (
+    FORMAT_VERSION,
+    META_EPISODE,
+    META_ERROR,
+    META_VERSIONS,
+    make_channels,
+)
+from puma_ismc.viewers import geometry
+
+
+def _metadata(rec: Recording, m: mujoco.MjModel) -> dict[str, str]:
+    meta = rec.meta
+    cfg = meta.get("config")
+    if cfg is None:
+        cfg = to_dict(rec.config)
+    return {
+        "format_version": FORMAT_VERSION,
+        "name": rec.name,
+        "status": rec.status,
+        "message": rec.message,
+        "seed": str(meta.get("seed", rec.config.seed)),
+        "config": json.dumps(cfg, sort_keys=True),
+        "rows": str(len(rec.arrays["t"])),
+        "control_period": repr(float(rec.config.physics.control_period)),
+        "timestep": repr(float(meta.get("timestep", m.opt.timestep))),
+        "integrator": str(meta.get("integrator", rec.config.physics.integrator)),
+        "substeps": str(meta.get("substeps", "")),
+        "state_spec": str(meta.get("state_spec", int(STATE_SPEC))),
+        "joints": ",".join(m.joint(j).name for j in range(m.njnt)),
+    }
+
+
+def _model_mjb(m: mujoco.MjModel) -> bytes:
+    buf = np.zeros(mujoco.mj_sizeModel(m), np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    return buf.tobytes()
+
+
+def write_mcap(
+    rec: Recording,
+    path: str | Path,
+    *,
+    model: mujoco.MjModel | None = None,
+    config_text: str | None = None,
+    chunk_size: int = 1 << 20,
+    compression_threads: int = 0,
+    overwrite: bool = True,
+) -> Path:
+    """Write ``rec`` to an MCAP file (zstd chunks of ``chunk_size`` bytes, uncompressed).
+
+    One :class:`foxglove.Context` per call, so episodes never mix. ``model`` is the plant the
+    episode ran on (default: rebuilt from ``rec.config``). ``config_text`` (the TOML the episode
+    came from) is attached as ``config.toml``, else the config is attached as ``config.json``.
+    The file is always finalized: if building a message fails, the messages so far, the
+    metadata and a ``puma_ismc.error`` metadata record are written, then the error propagates.
+    ``compression_threads=0`` compresses on the calling thread (best for process pools).
+    """
+    path = Path(path)
+    m = model if model is not None else prepare_plant(rec.config)
+    if path.exists() and not overwrite:
+        raise LogError(f"{path}: exists (pass overwrite=True to replace it)")
+    meta = _metadata(rec, m)
+    versions = {k: str(v) for k, v in rec.meta.get("versions", {}).items()}
+    xml = geometry.plant_xml(m)  # warns if the MJCF cannot reproduce the plant
+    cfg_name, cfg_type, cfg_data = (
+        ("config.toml", "application/toml", config_text)
+        if config_text is not None
+        else ("config.json", "application/json", json.dumps(json.loads(meta["config"]), indent=2))
+    )
+    ctx = foxglove.Context()
+    opts = MCAPWriteOptions(
+        compression=MCAPCompression.Zstd,
+        chunk_size=chunk_size,
+        compression_threads=compression_threads,
+        profile="",
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx, writer_options=opts)
+    except Exception as exc:
+        raise LogError(f"{path}: cannot open for writing: {exc}") from exc
+    with writer:
+        writer.write_metadata(META_EPISODE, meta)
+        if versions:
+            writer.write_metadata(META_VERSIONS, versions)
+        for name, media, data in (
+            ("model.xml", "application/xml", xml.encode()),
+            ("model.mjb", "application/x-mujoco-mjb", _model_mjb(m)),
+            (cfg_name, cfg_type, cfg_data.encode()),
+        ):
+            writer.attach(log_time=0, create_time=0, name=name, media_type=media, data=data)
+        log = make_channels(ctx)
+        count = 0
+        try:
+            for topic, payload, t_ns in iter_messages(rec, m):
+                log[topic](payload, t_ns)
+                count += 1
+        except BaseException as exc:
+            note = {"error": f"{type(exc).__name__}: {exc}", "messages_written": str(count)}
+            with contextlib.suppress(Exception):  # keep the original error
+                writer.write_metadata(META_ERROR, note)
+            raise
+    return path
