@@ -87,6 +87,69 @@ def test_replay_and_live_modules_keep_their_library_names():
     assert live.LiveStreamer is viewers_live.LiveStreamer
 
 
+ALL_KINDS_XML = """<mujoco><worldbody>
+<geom name="floor" type="plane" size="0 0 1" pos="0.1 0 0.05" quat="0.9 0.1 0.2 0"/>
+<body name="b" pos="0.1 0.2 0.3" quat="0.7 0.2 0.1 0.4"><joint name="j"/>
+  <geom name="bx" type="box" size="0.1 0.2 0.3" pos="0.01 0.02 0.03" quat="0.5 0.5 0.1 0.2"/>
+  <geom name="sp" type="sphere" size="0.11" pos="0.3 0 0"/>
+  <geom name="el" type="ellipsoid" size="0.1 0.05 0.02" quat="0.3 0.1 0.9 0.2"/>
+  <geom name="cy" type="cylinder" size="0.04 0.2" pos="0 0 0.3" quat="0.6 0.3 0.2 0.1"/>
+  <geom name="ca" type="capsule" size="0.03 0.15" pos="0.2 0.1 0" quat="0.1 0.8 0.3 0.2"/>
+</body></worldbody></mujoco>"""
+
+
+def test_primitives_of_every_geom_kind_for_both_viewers():
+    """One conversion of MuJoCo geoms (checked against MuJoCo's world poses); Foxglove and
+    Meshcat only map its primitives (sizes and the cylinder axis agree)."""
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from puma_ismc.logs import foxglove_primitives
+    from puma_ismc.viewers.meshcat_draw import meshcat_geometry
+
+    m = mujoco.MjModel.from_xml_string(ALL_KINDS_XML)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    t = geometry.PLANE_THICKNESS
+    for g in geometry.visual_geoms(m):
+        gid, bid = m.geom(g.name).id, m.body(g.body).id
+        c, R = d.geom_xpos[gid], d.geom_xmat[gid].reshape(3, 3)
+        Rb = d.xmat[bid].reshape(3, 3)
+        prims = geometry.primitives(g)
+        world = [d.xpos[bid] + Rb @ p.pos for p in prims]
+        s = g.size
+        if g.kind == "capsule":
+            assert [p.kind for p in prims] == ["cylinder", "sphere", "sphere"]
+            assert [p.name for p in prims] == ["ca", "ca_cap0", "ca_cap1"]
+            want = [c, c - s[1] * R[:, 2], c + s[1] * R[:, 2]]
+        elif g.kind == "plane":  # a thin box whose top face is the plane
+            assert prims[0].kind == "box" and prims[0].size[2] == t
+            want = [c - t / 2 * R[:, 2]]
+        else:
+            assert [p.kind for p in prims] == [g.kind]
+            want = [c]
+        np.testing.assert_allclose(world, want, atol=1e-12)
+        for p in prims:
+            geom, T = meshcat_geometry(p)
+            [fox] = sum(foxglove_primitives([p]).values(), [])
+            sc = fox.get_schema()
+            schema = Schema(id=1, name=sc.name, encoding=sc.encoding, data=bytes(sc.data))
+            fox = DecoderFactory().decoder_for("protobuf", schema)(fox.encode())
+            assert (fox.size.x, fox.size.y, fox.size.z) == p.size
+            assert (fox.pose.position.x, fox.pose.position.y, fox.pose.position.z) == p.pos
+            lowered = geom.lower(None)
+            if p.kind == "cylinder":  # meshcat's axis is its y: turned onto the geom's z
+                assert (lowered["height"], 2 * lowered["radiusTop"]) == (p.size[2], p.size[0])
+                np.testing.assert_allclose(Rb @ T[:3, 1], R[:, 2], atol=1e-12)
+            elif p.kind == "box":
+                assert tuple(lowered[k] for k in ("width", "height", "depth")) == p.size
+            elif p.kind == "sphere":
+                assert 2 * lowered["radius"] == p.size[0]
+            else:  # ellipsoid: a unit sphere scaled by its radii
+                assert tuple(2 * np.diag(geom.intrinsic_transform())[:3]) == p.size
+            np.testing.assert_array_equal(T[:3, 3], p.pos)
+
+
 def test_static_html_is_self_contained(rs, tmp_path):
     p = write_html(rs, tmp_path / "out" / "replay.html")
     html = p.read_text()

@@ -27,7 +27,7 @@ float64 exactly; a non-finite value (a diverged episode) is written as ``null``,
 
 from puma_ismc.exceptions import LogError
 from puma_ismc.logs.events import Event, episode_events
-from puma_ismc.logs.foxglove_scene import scene_update
+from puma_ismc.logs.foxglove_scene import foxglove_primitives, scene_update
 from puma_ismc.logs.layout import LAYOUT_PATH, foxglove_layout, layout_json, write_layout
 from puma_ismc.logs.messages import iter_messages
 from puma_ismc.logs.reader import LoggedEpisode, TfTrack, read_episode
@@ -66,6 +66,7 @@ __all__ = [
     "TfTrack",
     "episode_events",
     "foxglove_layout",
+    "foxglove_primitives",
     "iter_messages",
     "layout_json",
     "make_channels",

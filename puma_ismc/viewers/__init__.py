@@ -1,9 +1,9 @@
-"""Viewers of an episode: the arm's geometry and poses, drawn by Meshcat or Foxglove.
+"""Viewers of an episode: the arm's geometry converted once, then drawn by Meshcat or Foxglove.
 
 =================  ===================================================================
 module             concept
 =================  ===================================================================
-``geometry``       visual geoms, body poses, world/base frames, the plant as MJCF
+``geometry``       visual geoms → neutral primitives, body poses, world/base frames, MJCF
 ``replay_scene``   :class:`ReplayScene`, what a Meshcat replay shows, and :func:`build_replay`
 ``meshcat_draw``   drawing a :class:`ReplayScene` in Meshcat
 ``html``           the self-contained HTML replay (:class:`SceneRecorder`, no server)
@@ -12,5 +12,5 @@ module             concept
 =================  ===================================================================
 
 The Foxglove ``/scene`` of a log is drawn by :mod:`puma_ismc.logs.foxglove_scene` from the same
-geoms. This package imports nothing itself (``puma_ismc.logs`` needs ``geometry`` only).
+primitives. This package imports nothing itself (``puma_ismc.logs`` needs ``geometry`` only).
 """

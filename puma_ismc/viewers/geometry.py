@@ -1,12 +1,13 @@
-"""Geometry and poses of the arm for the viewers (Foxglove ``/scene`` + ``/tf``, Meshcat replay).
+"""The arm as both viewers draw it (Foxglove ``/scene`` + ``/tf``, Meshcat replay), converted once.
 
-Both viewers draw the same thing, so the extraction lives here: :func:`visual_geoms` lists the
-MJCF's visual geoms in their body frames, :func:`body_poses` rebuilds every body's world pose from
-recorded MuJoCo states, and :func:`to_world` maps eq. 25 points (the ``base`` frame, z down) to the
-world frame (z up). :func:`plant_xml` writes a compiled plant back as MJCF, so that a log carries
-the exact model it was recorded with.
+:func:`visual_geoms` lists the MJCF's visual geoms in their body frames and :func:`primitives`
+turns each into neutral shapes (:class:`Primitive`: box, sphere, ellipsoid, cylinder), which each
+viewer only maps to its own API. :func:`body_poses` rebuilds every body's world pose from
+recorded MuJoCo states; :func:`to_world` maps eq. 25 points (the ``base`` frame, z down) to the
+world frame (z up), :func:`world_path` and :func:`point_marker` prepare the wrist paths.
+:func:`plant_xml` writes a compiled plant back as MJCF, so that a log carries its exact model.
 
-Units: m, quaternions (w, x, y, z) as in MuJoCo, colours RGBA in [0, 1].
+Units: m; quaternions (w, x, y, z) as in MuJoCo; colours RGBA in [0, 1].
 """
 
 from __future__ import annotations
@@ -95,6 +96,69 @@ def visual_geoms(m: mujoco.MjModel, groups: Sequence[int] = (0, 1, 2)) -> list[V
     return out
 
 
+PrimitiveKind = Literal["box", "sphere", "ellipsoid", "cylinder"]
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One shape to draw, in the frame of ``body``: what a viewer maps to its own API.
+
+    ``size`` is the full extent (m) along the shape's own x, y, z axes: box (lx, ly, lz); sphere
+    (d, d, d); ellipsoid (dx, dy, dz); cylinder (d, d, length), its axis along its own z (as in
+    MuJoCo and Foxglove). ``pos`` (m) and ``quat`` (w, x, y, z) place the shape's centre and axes
+    in the body frame. ``name`` is unique in the scene: the geom's name, plus ``_cap0`` and
+    ``_cap1`` for the end spheres of a capsule.
+    """
+
+    name: str
+    body: str  #: body (frame) name; "world" for static geoms and the wrist paths
+    kind: PrimitiveKind
+    size: tuple[float, float, float]
+    pos: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+def _along_z(g: VisualGeom, dz: float) -> tuple[float, float, float]:
+    """The geom's position moved by ``dz`` (m) along its own z axis, in the body frame."""
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, np.asarray(g.quat, float))
+    return tuple(float(v) for v in np.asarray(g.pos) + dz * R.reshape(3, 3)[:, 2])
+
+
+def primitives(g: VisualGeom) -> list[Primitive]:
+    """The shapes that draw one MuJoCo geom, in its body frame.
+
+    box, sphere, ellipsoid, cylinder → the same shape; capsule → a cylinder plus two spheres
+    centred on the ends of its axis; plane → a box :data:`PLANE_THICKNESS` thick whose top face is
+    the plane (an infinite plane is :data:`INFINITE_PLANE_SIZE` wide).
+    """
+    s = g.size
+
+    def shape(kind: PrimitiveKind, size: tuple, pos: tuple = g.pos, suffix: str = "") -> Primitive:
+        return Primitive(g.name + suffix, g.body, kind, size, pos, g.quat, g.rgba)
+
+    if g.kind in ("cylinder", "capsule"):
+        d = 2 * s[0]
+        out = [shape("cylinder", (d, d, 2 * s[1]))]
+        if g.kind == "capsule":
+            for suffix, dz in (("_cap0", -s[1]), ("_cap1", s[1])):
+                out.append(shape("sphere", (d, d, d), _along_z(g, dz), suffix))
+        return out
+    if g.kind == "box":
+        return [shape("box", (2 * s[0], 2 * s[1], 2 * s[2]))]
+    if g.kind == "sphere":
+        d = 2 * s[0]
+        return [shape("sphere", (d, d, d))]
+    if g.kind == "ellipsoid":
+        return [shape("ellipsoid", (2 * s[0], 2 * s[1], 2 * s[2]))]
+    if g.kind == "plane":
+        sx, sy = g.plane_extent()
+        t = PLANE_THICKNESS
+        return [shape("box", (sx, sy, t), _along_z(g, -t / 2))]
+    raise ValueError(f"unsupported geom kind {g.kind!r}")  # pragma: no cover
+
+
 def body_names(m: mujoco.MjModel) -> list[str]:
     """Names of all bodies except the world body, in MuJoCo's order (the ``/tf`` child frames)."""
     return [m.body(b).name for b in range(1, m.nbody)]
@@ -145,6 +209,16 @@ def downsample_path(points: np.ndarray, max_points: int = 2000) -> np.ndarray:
     return np.asarray(points)[np.unique(idx)]
 
 
+def world_path(m: mujoco.MjModel, x: np.ndarray) -> np.ndarray:
+    """A wrist path to draw: points (n, 3) in eq. 25's frame (m) → at most 2000 points in the
+    world frame (:func:`to_world`, :func:`downsample_path`), the non-finite ones dropped."""
+    p = downsample_path(to_world(m, x))
+    return p[np.isfinite(p).all(axis=1)]
+
+
+#: Colours (RGBA) of the drawn reference and actual wrist paths.
+REFERENCE_RGBA = (0.1, 0.7, 0.2, 1.0)
+ACTUAL_RGBA = (0.9, 0.2, 0.2, 1.0)
 #: A path shorter than this (m) is drawn as a marker sphere (a constant reference).
 POINT_PATH_EXTENT = 1e-3
 #: Radius (m) of that marker.
@@ -154,6 +228,16 @@ MARKER_RADIUS = 0.015
 def is_point(points: np.ndarray) -> bool:
     """True if the path stays within :data:`POINT_PATH_EXTENT` of its first point."""
     return len(points) > 0 and float(np.abs(points - points[0]).max()) < POINT_PATH_EXTENT
+
+
+def point_marker(name: str, points: np.ndarray, rgba: tuple[float, ...]) -> Primitive | None:
+    """The sphere (radius :data:`MARKER_RADIUS`, frame ``world``) drawn at the first point of a
+    world-frame path that stays at one point (:func:`is_point`), else None (draw a line)."""
+    if not is_point(points):
+        return None
+    d = 2 * MARKER_RADIUS
+    pos = tuple(float(v) for v in points[0])
+    return Primitive(name, "world", "sphere", (d, d, d), pos, (1.0, 0.0, 0.0, 0.0), tuple(rgba))
 
 
 def plant_xml(m: mujoco.MjModel, *, check: bool = True) -> str:

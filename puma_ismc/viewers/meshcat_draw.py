@@ -12,18 +12,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from puma_ismc.viewers import geometry as sc
+from puma_ismc.viewers import geometry
 from puma_ismc.viewers._meshcat import Animation, AnimationClip, AnimationTrack, meshcat, mg
 from puma_ismc.viewers.replay_scene import ReplayScene
 
 ROOT = "puma"  #: Meshcat path of the replay: /meshcat/puma/{bodies,world,paths}
-REFERENCE_COLOR = 0x1AB233
-ACTUAL_COLOR = 0xE63333
 
+#: Turns Meshcat's cylinder (along +y) onto MuJoCo's (along +z): +90° about x.
 _RX90 = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], float)
 
 
 def _transform(pos: Any, quat_wxyz: Any) -> np.ndarray:
+    """4×4 homogeneous transform of a position (m) and a quaternion (w, x, y, z)."""
     T = np.eye(4)
     R = np.empty(9)
     mujoco.mju_quat2Mat(R, np.asarray(quat_wxyz, float))
@@ -33,38 +33,33 @@ def _transform(pos: Any, quat_wxyz: Any) -> np.ndarray:
 
 
 def _rgb(rgba: tuple[float, ...]) -> int:
+    """0xRRGGBB of an RGBA colour in [0, 1] (the alpha goes to the material's opacity)."""
     r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
 
 
-def geom_objects(g: sc.VisualGeom) -> list[tuple[str, Any, np.ndarray]]:
-    """Meshcat (suffix, geometry, transform in the body frame) drawing one MuJoCo geom.
+def meshcat_geometry(p: geometry.Primitive) -> tuple[Any, np.ndarray]:
+    """Meshcat geometry and its transform in the body frame for one neutral primitive.
 
-    Meshcat's cylinder lies along +y, MuJoCo's along +z: it is turned +90° about x. A capsule is
-    a cylinder plus two spheres; a plane is a thin box whose top face is the plane.
+    Meshcat sizes spheres and ellipsoids by radii and cylinders by (height, radius), along +y.
     """
-    T = _transform(g.pos, g.quat)
-    s = g.size
-    if g.kind in ("cylinder", "capsule"):
-        out = [("", mg.Cylinder(2 * s[1], s[0]), T @ _RX90)]
-        if g.kind == "capsule":
-            for tag, dz in (("cap0", -s[1]), ("cap1", s[1])):
-                Tc = T.copy()
-                Tc[:3, 3] = T[:3, 3] + dz * T[:3, 2]
-                out.append((tag, mg.Sphere(s[0]), Tc))
-        return out
-    if g.kind == "box":
-        return [("", mg.Box([2 * s[0], 2 * s[1], 2 * s[2]]), T)]
-    if g.kind == "sphere":
-        return [("", mg.Sphere(s[0]), T)]
-    if g.kind == "ellipsoid":
-        return [("", mg.Ellipsoid([s[0], s[1], s[2]]), T)]
-    if g.kind == "plane":
-        sx, sy = g.plane_extent()
-        Tp = T.copy()
-        Tp[:3, 3] = T[:3, 3] - sc.PLANE_THICKNESS / 2 * T[:3, 2]
-        return [("", mg.Box([sx, sy, sc.PLANE_THICKNESS]), Tp)]
-    raise ValueError(f"unsupported geom kind {g.kind!r}")  # pragma: no cover
+    T = _transform(p.pos, p.quat)
+    lx, ly, lz = p.size
+    if p.kind == "cylinder":
+        return mg.Cylinder(lz, lx / 2), T @ _RX90
+    if p.kind == "box":
+        return mg.Box([lx, ly, lz]), T
+    if p.kind == "sphere":
+        return mg.Sphere(lx / 2), T
+    if p.kind == "ellipsoid":
+        return mg.Ellipsoid([lx / 2, ly / 2, lz / 2]), T
+    raise ValueError(f"unsupported primitive kind {p.kind!r}")  # pragma: no cover
+
+
+def _set_primitive(node: Any, p: geometry.Primitive) -> None:
+    geom, T = meshcat_geometry(p)
+    node.set_object(geom, mg.MeshLambertMaterial(color=_rgb(p.rgba), opacity=float(p.rgba[3])))
+    node.set_transform(T)
 
 
 def body_path(body: str) -> list[str]:
@@ -80,22 +75,19 @@ def draw(vis: meshcat.Visualizer, rs: ReplayScene, *, play: bool = True) -> None
     animated = set(rs.bodies)
     for g in rs.geoms:
         parent = root["bodies"][g.body] if g.body in animated else root["world"]
-        mat = mg.MeshLambertMaterial(color=_rgb(g.rgba), opacity=float(g.rgba[3]))
-        for tag, geom, T in geom_objects(g):
-            node = parent[g.name + (f"_{tag}" if tag else "")]
-            node.set_object(geom, mat)
-            node.set_transform(T)
-    for name, pts, color in (
-        ("reference", rs.reference_path, REFERENCE_COLOR),
-        ("actual", rs.path, ACTUAL_COLOR),
+        for p in geometry.primitives(g):
+            _set_primitive(parent[p.name], p)
+    for name, pts, rgba in (
+        ("reference", rs.reference_path, geometry.REFERENCE_RGBA),
+        ("actual", rs.path, geometry.ACTUAL_RGBA),
     ):
         node = root["paths"][name]
-        if len(pts) and sc.is_point(pts):  # a constant reference: mark the point
-            node.set_object(mg.Sphere(sc.MARKER_RADIUS), mg.MeshLambertMaterial(color=color))
-            node.set_transform(_transform(pts[0], (1, 0, 0, 0)))
+        marker = geometry.point_marker(name, pts, rgba)
+        if marker is not None:  # a constant reference: mark the point
+            _set_primitive(node, marker)
         elif len(pts) >= 2:
-            geom = mg.PointsGeometry(np.ascontiguousarray(pts.T, dtype=np.float32))
-            node.set_object(mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0)))
+            line = mg.PointsGeometry(np.ascontiguousarray(pts.T, dtype=np.float32))
+            node.set_object(mg.Line(line, mg.LineBasicMaterial(color=_rgb(rgba), linewidth=2.0)))
     # camera at world (1.6, -1.4, 1.2) m, looking at the origin ("rotated" is y-up: x, z, -y)
     vis["/Cameras/default/rotated/<object>"].set_property("position", [1.6, 1.2, 1.4])
     if len(rs.times) == 0:

@@ -29,6 +29,7 @@ class ReplayScene:
 
     Frame ``k`` of the animation shows ``positions[k]``, ``quaternions[k]`` (one row per body of
     ``bodies``) at episode time ``times[k]`` = k / ``fps`` s (the nearest recorded pose).
+    ``geoms`` are in their body frames (:func:`~puma_ismc.viewers.geometry.primitives` draws them).
     """
 
     name: str
@@ -58,11 +59,6 @@ def _nearest(times: np.ndarray, targets: np.ndarray) -> np.ndarray:
     right = np.clip(np.searchsorted(times, targets), 1, len(times) - 1)
     left = right - 1
     return np.where(targets - times[left] <= times[right] - targets, left, right)
-
-
-def _world_path(m: mujoco.MjModel, x: np.ndarray) -> np.ndarray:
-    p = geometry.downsample_path(geometry.to_world(m, x))
-    return p[np.isfinite(p).all(axis=1)]
 
 
 def build_replay(
@@ -120,6 +116,6 @@ def build_replay(
         times=times,
         positions=np.asarray(pos, float),
         quaternions=np.asarray(quat, float),
-        reference_path=_world_path(m, arrays["x_ref"]),
-        path=_world_path(m, arrays["x"]),
+        reference_path=geometry.world_path(m, arrays["x_ref"]),
+        path=geometry.world_path(m, arrays["x"]),
     )
