@@ -36,6 +36,27 @@ from puma_ismc.logs.schemas import (
 )
 from puma_ismc.viewers import geometry
 
+Fields = list[tuple[str, np.ndarray]]  # (field name, one row per control step), message order
+
+
+def control_fields(rec: Recording) -> Fields:
+    """The fields of ``/control``: the one controller-dependent part of a log.
+
+    Today the recorded arrays named in the ``/control`` schema (t, e, s, tau_cmd, tau, tau0, load,
+    saturated). The controller's own signals (``rec.signals``, name → (n, k) float array) will be
+    added here, before the bool ``saturated`` (:class:`JsonRows` writes bools last), and to the
+    ``/control`` schema; :func:`puma_ismc.logs.reader.read_control` reads them back.
+    """
+    return [(k, rec.arrays[k]) for k in JSON_FIELDS["/control"]]
+
+
+def json_fields(rec: Recording) -> dict[str, Fields]:
+    """(field name, array) of every JSON channel (topic → fields, in message order)."""
+    return {
+        topic: control_fields(rec) if topic == "/control" else [(k, rec.arrays[k]) for k in names]
+        for topic, names in JSON_FIELDS.items()
+    }
+
 
 def _tf_every(dt: float, rate: float) -> int:
     return max(1, math.ceil(1.0 / (rate * dt) - 1e-9))
@@ -66,7 +87,7 @@ def iter_messages(
         poses = geometry.body_poses(m, A["q"], int(mujoco.mjtState.mjSTATE_QPOS), tf_rows)
     frames = geometry.body_names(m)
     joints = [m.joint(j).name for j in range(m.njnt)]
-    encoders = {topic: JsonRows([(k, A[k]) for k in names]) for topic, names in JSON_FIELDS.items()}
+    encoders = {topic: JsonRows(fields) for topic, fields in json_fields(rec).items()}
     events: dict[int, list[Event]] = {}
     for k, ev in episode_events(rec):
         events.setdefault(k, []).append(ev)

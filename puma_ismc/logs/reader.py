@@ -223,6 +223,24 @@ def _float_array(rows: list, width: int | None = None) -> np.ndarray:
     return a
 
 
+def _json_column(name: str, col: list, n: int, nj: int) -> np.ndarray:
+    """One JSON field of ``n`` rows as an array: ``t`` (n,) s, ``saturated`` (n, nj) bool,
+    any other (n, nj) float64."""
+    if name == "saturated":
+        return np.array(col, dtype=bool).reshape(n, -1) if n else np.zeros((0, nj), bool)
+    if name == "t":
+        return _float_array(col)
+    return _float_array(col, nj)
+
+
+def read_control(msgs: list[dict], n: int, nj: int) -> dict[str, np.ndarray]:
+    """The arrays of ``n`` ``/control`` messages (``nj`` joints): the fields of its
+    schema (see :func:`puma_ismc.logs.messages.control_fields`). A controller's own signals
+    will be read back here too: the keys of a message beyond these, each an (n, k) float array.
+    """
+    return {k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in JSON_FIELDS["/control"]}
+
+
 def read_episode(path: str | Path) -> LoggedEpisode:
     """Read an episode log written by :func:`~puma_ismc.logs.writer.write_mcap` into arrays.
 
@@ -278,16 +296,10 @@ def read_episode(path: str | Path) -> LoggedEpisode:
     arrays["tau_joint_states"] = _float_array([[j.effort for j in m.joints] for m in js], nj)
     for topic, names in JSON_FIELDS.items():
         msgs = rows[topic][1][:n]
-        for k in names:
-            col = [msg[k] for msg in msgs]
-            if k == "saturated":
-                arrays[k] = (
-                    np.array(col, dtype=bool).reshape(n, -1) if n else np.zeros((0, nj), bool)
-                )
-            elif k == "t":
-                arrays[k] = _float_array(col)
-            else:
-                arrays[k] = _float_array(col, nj)
+        if topic == "/control":
+            arrays.update(read_control(msgs, n, nj))
+        else:
+            arrays.update({k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in names})
     del arrays["tau_joint_states"]  # the same numbers as /control.tau
 
     tf_times, tf_msgs = decoded("/tf")

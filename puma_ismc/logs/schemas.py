@@ -53,6 +53,7 @@ def _schema(title: str, description: str, props: dict[str, tuple[dict, str]]) ->
 
 
 #: JSON schemas of the JSON channels (topic → jsonschema); field order = order in each message.
+#: ``/control`` lists the fields of :func:`puma_ismc.logs.messages.control_fields`.
 JSON_SCHEMAS: dict[str, dict] = {
     "/control": _schema(
         "puma_ismc.Control",
