@@ -9,7 +9,6 @@ import shutil
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import foxglove
@@ -353,17 +352,71 @@ def test_live_stream_advertises_and_sends_the_episode(rec):
             assert channels["/control"]["encoding"] == "json"
             sub = {"id": 1, "channelId": channels["/control"]["id"]}
             ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
-            t0 = time.monotonic()
-            rows, clock = [], []
+            rows, log_times, clock = [], [], []
             while len(rows) < len(short.t):
                 frame = ws.recv(timeout=5)
                 if isinstance(frame, bytes) and frame[0] == 1:  # message data
+                    log_times.append(int.from_bytes(frame[5:13], "little"))
                     rows.append(json.loads(frame[13:]))
                 elif isinstance(frame, bytes) and frame[0] == 2:  # server time
                     clock.append(int.from_bytes(frame[1:9], "little"))
-            elapsed = time.monotonic() - t0
         player.join(timeout=10)
-    assert [r["t"] for r in rows] == short.t.tolist()  # every row, from the start
+    assert [r["t"] for r in rows] == short.t.tolist()  # every row, from the start, in order
+    assert log_times == np.rint(short.t * 1e9).astype(np.int64).tolist()  # simulated time
     assert rows[-1]["e"] == short.e[-1].tolist()
     assert clock and clock == sorted(clock) and clock[-1] <= round(short.t[-1] * 1e9)
-    assert 0.35 < elapsed < 3.0  # paced at real time (0.5 s of simulated time)
+
+
+class SimulatedClock:
+    """Clock (s) and wait for :class:`LiveStreamer`: time advances by what the streamer waits,
+    plus ``lag`` s per reading (the time it takes to send a message)."""
+
+    def __init__(self, lag: float = 0.0) -> None:
+        self.now, self.lag = 1000.0, lag
+        self.waits: list[float] = []
+
+    def __call__(self) -> float:
+        self.now += self.lag
+        return self.now
+
+    def wait(self, seconds: float) -> bool:
+        self.waits.append(seconds)
+        self.now += seconds
+        return False  # not stopped
+
+
+@pytest.mark.parametrize("speed", [1.0, 2.5])
+def test_live_stream_is_paced_by_simulated_time(rec, speed):
+    clock = SimulatedClock()
+    messages = list(logs.iter_messages(rec))
+    sent_at: list[float] = []
+
+    def observed():  # resumed once the streamer has logged the previous message
+        for msg in messages:
+            yield msg
+            sent_at.append(clock.now)
+
+    with LiveStreamer(rec, port=0, speed=speed, clock=clock, wait=clock.wait) as live:
+        assert live.play(observed()) == len(messages)
+    t = np.array([t_ns for _, _, t_ns in messages]) / 1e9
+    # each message goes out when the wall clock has run (t - t_first) / speed since the start
+    np.testing.assert_allclose(np.array(sent_at) - 1000.0, (t - t[0]) / speed, atol=1e-9)
+    # one wait per new log time, as long as the step between log times
+    steps = np.diff(np.unique(t)) / speed
+    np.testing.assert_allclose(clock.waits, steps, rtol=1e-6, atol=1e-9)
+    assert math.isclose(sum(clock.waits), (t[-1] - t[0]) / speed, rel_tol=1e-9)
+
+
+def test_live_stream_behind_real_time_sends_without_waiting(rec):
+    clock = SimulatedClock(lag=0.01)  # 10 ms per message: far slower than 1 kHz rows
+    with LiveStreamer(rec, port=0, clock=clock, wait=clock.wait) as live:
+        sent = live.play(logs.iter_messages(rec))
+    assert sent > len(rec.t) and clock.waits == []
+
+
+def test_live_stream_stops_when_the_wait_is_interrupted(rec):
+    messages = list(logs.iter_messages(rec))
+    clock = SimulatedClock()
+    with LiveStreamer(rec, port=0, clock=clock, wait=lambda s: True) as live:  # stop() at once
+        sent = live.play(messages)
+    assert sent == sum(t_ns == messages[0][2] for _, _, t_ns in messages)  # those at t = 0

@@ -60,6 +60,9 @@ class LiveStreamer:
     127.0.0.1 unless you mean to expose the stream; ``port=0`` lets the OS pick (see
     :attr:`port`). ``wait_for_subscriber`` (s): :meth:`run` first waits up to that long for a
     client to subscribe, so the app sees the episode from its start.
+
+    ``clock`` (s) and ``wait(seconds) -> stopped`` pace the playback: by default
+    ``time.monotonic`` and a wait that :meth:`stop` interrupts; a test passes a simulated clock.
     """
 
     def __init__(
@@ -72,6 +75,8 @@ class LiveStreamer:
         speed: float = 1.0,
         wait_for_subscriber: float | None = None,
         name: str = "puma_ismc",
+        clock: Callable[[], float] = time.monotonic,
+        wait: Callable[[float], bool] | None = None,
     ) -> None:
         if not speed > 0:
             raise ValueError(f"speed = {speed}: must be > 0")
@@ -87,6 +92,8 @@ class LiveStreamer:
         self._log: dict[str, Callable[[Any, int], None]] = {}
         self._listener = _SubscribeListener()
         self._stop = threading.Event()
+        self.clock = clock
+        self.wait = wait if wait is not None else self._stop.wait
         self.sent = 0  #: messages logged so far
 
     # -- server
@@ -150,8 +157,8 @@ class LiveStreamer:
         ``/scene`` every :data:`SCENE_REPEAT_NS`, so late subscribers still get the geometry.
         """
         self._require_server()
-        log, server, stop = self._log, self.server, self._stop
-        start = time.monotonic()
+        log, server, stop, clock, wait = self._log, self.server, self._stop, self.clock, self.wait
+        start = clock()
         t_first: int | None = None
         next_clock = next_scene = None
         scene: Any = None
@@ -162,8 +169,8 @@ class LiveStreamer:
             topic, payload, t_ns = m
             if t_first is None:
                 t_first = t_ns
-            delay = start + (t_ns - t_first) / 1e9 / self.speed - time.monotonic()
-            if delay > 0 and stop.wait(delay):
+            delay = start + (t_ns - t_first) / 1e9 / self.speed - clock()
+            if delay > 0 and wait(delay):
                 break
             if next_clock is None or t_ns >= next_clock:
                 server.broadcast_time(t_ns)
