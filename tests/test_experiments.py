@@ -49,8 +49,12 @@ def test_mcap_of_a_run_reads_back_to_its_npz(task_run):
     _, out = task_run
     ep = read_episode(out / "circle-pd_gravity.mcap")
     npz = np.load(out / "circle-pd_gravity.npz")
-    for k in ("q", "tau", "x_ref", "tau0"):
+    for k in ("q", "tau", "x_ref", "e"):
         np.testing.assert_array_equal(ep.arrays[k], npz[k])
+    sat = read_episode(out / "circle-ismc_sat.mcap")
+    np.testing.assert_array_equal(
+        sat.signals["tau0"], np.load(out / "circle-ismc_sat.npz")["signal.tau0"]
+    )
     assert ep.seed == 2026
 
 
@@ -86,7 +90,7 @@ def test_benchmark_runs_and_reports_ratios(tmp_path):
 def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(
     tmp_path, monkeypatch, exc, code, status
 ):
-    import experiments.common as common
+    import experiments.common.runner as common
 
     real = common.run_episode
 

@@ -34,7 +34,7 @@ from puma_ismc.viewers import geometry
 from puma_ismc.viewers.live import LiveStreamer
 
 ROW_ARRAYS = (
-    "t", "q", "qd", "tau", "e", "s", "tau_cmd", "tau0", "load", "saturated", "q_ref", "qd_ref",
+    "t", "q", "qd", "tau", "e", "e_meas", "tau_cmd", "load", "saturated", "q_ref", "qd_ref",
     "x", "x_ref", "q_meas", "qd_meas",
 )  # fmt: skip
 
@@ -54,7 +54,7 @@ def task_rec():
         duration=0.6,
         seed=3,
         reference=ReferenceConfig(kind="circle"),
-        controller=ControllerConfig(Kp=5000, Kd=1000, K0=600, K1=500, K2=2000),
+        controller=ControllerConfig("ismc/sat"),  # the paper's task-space gains by default
         variation=VariationConfig(payload_mass=2.0, mass_scale=1.2),
     )
     return run_episode(cfg)
@@ -79,6 +79,10 @@ def test_round_trip_is_exact(rec, written):
     assert set(ep.arrays) == set(ROW_ARRAYS)
     assert_same_arrays(ep.arrays, rec.arrays)
     assert ep.q is ep.arrays["q"]
+    # the controller's signals (the ISMC's s and τ0) come back on /signals, bit for bit
+    assert set(ep.signals) == {"s", "tau0"}
+    for k, v in rec.signals.items():
+        assert np.array_equal(ep.signals[k], v), k
 
 
 def test_round_trip_task_space_with_payload(task_rec, tmp_path):
@@ -165,16 +169,21 @@ def test_events(rec, written):
 def test_diverged_episode_and_non_finite_values(rec, tmp_path):
     arrays = {k: v.copy() for k, v in rec.arrays.items()}
     arrays["e"][-1, 1] = np.nan
-    arrays["s"][-2, 0] = np.inf
+    signals = {k: v.copy() for k, v in rec.signals.items()}
+    signals["s"][-2, 0] = np.inf
     bad = dataclasses.replace(
-        rec, arrays=arrays, status="diverged", message="diverged at t = 0.999 s: test"
+        rec,
+        arrays=arrays,
+        signals=signals,
+        status="diverged",
+        message="diverged at t = 0.999 s: test",
     )
     ep = logs.read_episode(logs.write_mcap(bad, tmp_path / "div.mcap"))
     assert ep.status == "diverged"
     assert ep.events[-1].level == "Error"
     assert ep.events[-1].message == "diverged at t = 0.999 s: test"
     assert math.isclose(ep.events[-1].t, rec.t[-1])
-    assert np.isnan(ep.e[-1, 1]) and np.isnan(ep.s[-2, 0])  # written as JSON null
+    assert np.isnan(ep.e[-1, 1]) and np.isnan(ep.signals["s"][-2, 0])  # written as JSON null
     assert np.array_equal(ep.e[:-1], rec.e[:-1]) and np.array_equal(
         ep.e[-1, [0, 2]], rec.e[-1, [0, 2]]
     )
@@ -326,8 +335,8 @@ def test_committed_layout_is_generated():
     layout = json.loads(logs.layout_json())
     text = json.dumps(layout)
     for i in range(3):
-        for name in ("e", "tau", "tau0"):
-            assert f'"/control.{name}[{i}]"' in text
+        for path in ("/control.e", "/control.tau", "/signals.tau0"):
+            assert f'"{path}[{i}]"' in text
     assert '"/scene"' in text
 
 
@@ -347,7 +356,7 @@ def test_live_stream_advertises_and_sends_the_episode(rec):
                 msg = json.loads(ws.recv(timeout=10))
                 if msg["op"] == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
-            assert set(channels) == set(logs.TOPICS)
+            assert set(channels) == {*logs.TOPICS, "/signals"}  # the ISMC has signals
             assert channels["/joint_states"]["schemaName"] == "foxglove.JointStates"
             assert channels["/control"]["encoding"] == "json"
             sub = {"id": 1, "channelId": channels["/control"]["id"]}

@@ -168,9 +168,13 @@ def test_wheel_carries_the_assets_configs_and_every_module(tmp_path):
     shutil.copytree(
         ROOT,
         src,
-        ignore=shutil.ignore_patterns(
-            ".git", ".venv", "build", "dist", "*.egg-info", "logs", "__pycache__", ".*_cache"
-        ),
+        ignore=lambda folder, names: [
+            n
+            for n in names
+            if n in (".git", ".venv", "build", "dist", "__pycache__")
+            or n.endswith((".egg-info", "_cache"))
+            or (n == "logs" and Path(folder) == ROOT)  # the run output, not puma_ismc/logs
+        ],  # fmt: skip
     )
     r = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(src)],

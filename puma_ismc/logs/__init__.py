@@ -29,7 +29,7 @@ from puma_ismc.exceptions import LogError
 from puma_ismc.logs.events import Event, episode_events
 from puma_ismc.logs.foxglove_scene import foxglove_primitives, scene_update
 from puma_ismc.logs.layout import LAYOUT_PATH, foxglove_layout, layout_json, write_layout
-from puma_ismc.logs.messages import control_fields, iter_messages, json_fields
+from puma_ismc.logs.messages import iter_messages, json_fields, signal_fields
 from puma_ismc.logs.reader import LoggedEpisode, TfTrack, read_episode
 from puma_ismc.logs.schemas import (
     FORMAT_VERSION,
@@ -64,7 +64,6 @@ __all__ = [
     "LoggedEpisode",
     "Payload",
     "TfTrack",
-    "control_fields",
     "episode_events",
     "foxglove_layout",
     "foxglove_primitives",
@@ -74,6 +73,7 @@ __all__ = [
     "make_channels",
     "read_episode",
     "scene_update",
+    "signal_fields",
     "write_layout",
     "write_mcap",
 ]

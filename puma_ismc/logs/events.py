@@ -31,9 +31,7 @@ def episode_events(rec: Recording) -> list[tuple[int, Event]]:
     out: list[tuple[int, Event]] = []
     if n:
         c = rec.config
-        kind = c.controller.kind + (
-            f"/{c.controller.switching}" if c.controller.kind == "ismc" else ""
-        )
+        kind = c.controller.name
         text = (
             f"episode {rec.name!r} starts: {kind}, {c.space} space, {c.reference.kind} reference, "
             f"seed {c.seed}"

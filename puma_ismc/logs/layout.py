@@ -45,7 +45,7 @@ def foxglove_layout() -> Any:
     per_joint = [
         plot("tracking error e", [(f"/control.e[{i}]", f"e{i + 1}") for i in range(3)], "e"),
         plot("applied torque τ", [(f"/control.tau[{i}]", f"τ{i + 1}") for i in range(3)], "N·m"),
-        plot("ISMC integral τ0", [(f"/control.tau0[{i}]", f"τ0_{i + 1}") for i in range(3)], "τ0"),
+        plot("ISMC integral τ0", [(f"/signals.tau0[{i}]", f"τ0_{i + 1}") for i in range(3)], "τ0"),
         plot(
             "joints q and q_ref",
             [(f"/joint_states.joints[{i}].position", f"q{i + 1}") for i in range(3)]

@@ -30,6 +30,7 @@ from puma_ismc.logs.json_rows import JsonRows
 from puma_ismc.logs.schemas import (
     JSON_FIELDS,
     LOGGER_NAME,
+    SIGNALS_TOPIC,
     TF_RATE_HZ,
     LogMessage,
     timestamp,
@@ -39,23 +40,24 @@ from puma_ismc.viewers import geometry
 Fields = list[tuple[str, np.ndarray]]  # (field name, one row per control step), message order
 
 
-def control_fields(rec: Recording) -> Fields:
-    """The fields of ``/control``: the one controller-dependent part of a log.
-
-    Today the recorded arrays named in the ``/control`` schema (t, e, s, tau_cmd, tau, tau0, load,
-    saturated). The controller's own signals (``rec.signals``, name → (n, k) float array) will be
-    added here, before the bool ``saturated`` (:class:`JsonRows` writes bools last), and to the
-    ``/control`` schema; :func:`puma_ismc.logs.reader.read_control` reads them back.
-    """
-    return [(k, rec.arrays[k]) for k in JSON_FIELDS["/control"]]
+def signal_fields(rec: Recording) -> Fields:
+    """The fields of ``/signals``: t and the controller's signals, each flattened to (n, k);
+    empty for a controller without signals. The one controller-dependent part of a log;
+    :func:`puma_ismc.logs.reader.read_signals` reads them back."""
+    if not rec.signals:
+        return []
+    n = len(rec.arrays["t"])
+    return [("t", rec.arrays["t"])] + [
+        (k, np.asarray(v, float).reshape(n, -1)) for k, v in rec.signals.items()
+    ]
 
 
 def json_fields(rec: Recording) -> dict[str, Fields]:
     """(field name, array) of every JSON channel (topic → fields, in message order)."""
-    return {
-        topic: control_fields(rec) if topic == "/control" else [(k, rec.arrays[k]) for k in names]
-        for topic, names in JSON_FIELDS.items()
-    }
+    out = {topic: [(k, rec.arrays[k]) for k in names] for topic, names in JSON_FIELDS.items()}
+    if rec.signals:
+        out[SIGNALS_TOPIC] = signal_fields(rec)
+    return out
 
 
 def _tf_every(dt: float, rate: float) -> int:
@@ -95,6 +97,7 @@ def iter_messages(
     tf_pos = poses[0].tolist()
     tf_quat = poses[1].tolist()
     control, reference, task, measured = (encoders[k].encode for k in JSON_FIELDS)
+    signals = encoders[SIGNALS_TOPIC].encode if SIGNALS_TOPIC in encoders else None
     levels = {"Info": LogLevel.Info, "Warning": LogLevel.Warning, "Error": LogLevel.Error}
 
     yield "/scene", scene_update(m, rec, ns[0] if n else 0), ns[0] if n else 0
@@ -117,6 +120,8 @@ def iter_messages(
         yield "/reference", reference(k), t_ns
         yield "/task", task(k), t_ns
         yield "/measured", measured(k), t_ns
+        if signals is not None:
+            yield SIGNALS_TOPIC, signals(k), t_ns
         if k % every == 0:
             i = k // every
             yield (

@@ -27,6 +27,7 @@ from puma_ismc.logs.schemas import (
     META_ERROR,
     META_VERSIONS,
     ROW_TOPICS,
+    SIGNALS_TOPIC,
     TOPICS,
 )
 
@@ -46,9 +47,10 @@ class TfTrack:
 class LoggedEpisode(ArraysByName):
     """An episode read back from an MCAP file.
 
-    ``arrays`` has t, q, qd, tau, e, s, tau_cmd, tau0, load, saturated, q_ref, qd_ref, x, x_ref,
+    ``arrays`` has t, q, qd, tau, e, e_meas, tau_cmd, load, saturated, q_ref, qd_ref, x, x_ref,
     q_meas, qd_meas (float64, ``saturated`` bool), one row per control step, as in the
-    :class:`~puma_ismc.episode.Recording`; ``rec.q`` style access works too. ``complete`` is
+    :class:`~puma_ismc.episode.Recording`, and ``signals`` the controller's signals (name →
+    (n, k)); ``rec.q`` style access works too. ``complete`` is
     False for a truncated file or one whose writer failed (then the arrays are a prefix).
     """
 
@@ -59,6 +61,7 @@ class LoggedEpisode(ArraysByName):
     tf: TfTrack
     events: list[Event] = field(default_factory=list)
     complete: bool = True
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def info(self) -> dict[str, str]:
@@ -233,12 +236,11 @@ def _json_column(name: str, col: list, n: int, nj: int) -> np.ndarray:
     return _float_array(col, nj)
 
 
-def read_control(msgs: list[dict], n: int, nj: int) -> dict[str, np.ndarray]:
-    """The arrays of ``n`` ``/control`` messages (``nj`` joints): the fields of its
-    schema (see :func:`puma_ismc.logs.messages.control_fields`). A controller's own signals
-    will be read back here too: the keys of a message beyond these, each an (n, k) float array.
-    """
-    return {k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in JSON_FIELDS["/control"]}
+def read_signals(msgs: list[dict], n: int) -> dict[str, np.ndarray]:
+    """The controller's signals from ``n`` ``/signals`` messages (see
+    :func:`puma_ismc.logs.messages.signal_fields`): name → (n, k) float array."""
+    names = [k for k in (msgs[0] if msgs else {}) if k != "t"]
+    return {k: _float_array([msg[k] for msg in msgs[:n]]).reshape(n, -1) for k in names}
 
 
 def read_episode(path: str | Path) -> LoggedEpisode:
@@ -296,10 +298,7 @@ def read_episode(path: str | Path) -> LoggedEpisode:
     arrays["tau_joint_states"] = _float_array([[j.effort for j in m.joints] for m in js], nj)
     for topic, names in JSON_FIELDS.items():
         msgs = rows[topic][1][:n]
-        if topic == "/control":
-            arrays.update(read_control(msgs, n, nj))
-        else:
-            arrays.update({k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in names})
+        arrays.update({k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in names})
     del arrays["tau_joint_states"]  # the same numbers as /control.tau
 
     tf_times, tf_msgs = decoded("/tf")
@@ -335,4 +334,5 @@ def read_episode(path: str | Path) -> LoggedEpisode:
         tf=tf,
         events=events,
         complete=complete,
+        signals=read_signals(decoded(SIGNALS_TOPIC)[1], n) if SIGNALS_TOPIC in topics else {},
     )

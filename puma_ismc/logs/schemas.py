@@ -7,7 +7,7 @@ channels on a Foxglove context, for the MCAP writer and the live stream alike.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import foxglove
@@ -53,18 +53,16 @@ def _schema(title: str, description: str, props: dict[str, tuple[dict, str]]) ->
 
 
 #: JSON schemas of the JSON channels (topic → jsonschema); field order = order in each message.
-#: ``/control`` lists the fields of :func:`puma_ismc.logs.messages.control_fields`.
 JSON_SCHEMAS: dict[str, dict] = {
     "/control": _schema(
         "puma_ismc.Control",
-        "Controller signals per control step (joint space: rad, N·m; task space: m, N)",
+        "Tracking and torques per control step (joint space: rad, N·m; task space: m)",
         {
             "t": ({"type": "number"}, "simulated time, s"),
-            "e": (_VEC, "tracking error (joint: rad; task: m, eq. 25 frame)"),
-            "s": (_VEC, "sliding variable s = ė + K e"),
+            "e": (_VEC, "true tracking error (joint: rad; task: m, eq. 25 frame)"),
+            "e_meas": (_VEC, "tracking error the controller saw, from the noisy measurement"),
             "tau_cmd": (_VEC, "commanded torque, N·m"),
             "tau": (_VEC, "applied (engine-clamped) torque, N·m"),
-            "tau0": (_VEC, "ISMC integral state (joint: N·m, task: N); 0 for other controllers"),
             "load": (_VEC, "load torque τ_l, N·m (the plant sees τ − τ_l)"),
             "saturated": (_BOOLS, "|tau_cmd| above the joint's torque limit"),
         },
@@ -91,13 +89,32 @@ JSON_FIELDS: dict[str, tuple[str, ...]] = {
 }
 
 
+#: The controller's own recorded states (``signals()``: the ISMC's s and τ0, a user's anything),
+#: one message per control step, in a channel whose schema lists the controller's signals.
+SIGNALS_TOPIC = "/signals"
+
+
+def signals_schema(names: Sequence[str]) -> dict:
+    """The ``/signals`` schema of a controller with these signals (each a number array)."""
+    return _schema(
+        "puma_ismc.Signals",
+        "The controller's signals() per control step, in its own units (the ISMC: s in rad/s "
+        "or m/s, tau0 in N·m or N)",
+        {"t": ({"type": "number"}, "simulated time, s")}
+        | {k: (_VEC, "controller signal") for k in names},
+    )
+
+
 def timestamp(ns: int) -> Timestamp:
     """Foxglove time stamp of a simulated time in ns."""
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
-def make_channels(ctx: foxglove.Context) -> dict[str, Callable[[Payload, int], None]]:
-    """Create the episode channels on ``ctx``; returns topic → ``log(payload, log_time_ns)``."""
+def make_channels(
+    ctx: foxglove.Context, signals: Sequence[str] = ()
+) -> dict[str, Callable[[Payload, int], None]]:
+    """Create the episode channels on ``ctx`` (and ``/signals`` if the controller has
+    ``signals``); returns topic → ``log(payload, log_time_ns)``."""
     typed = {
         "/joint_states": JointStatesChannel("/joint_states", context=ctx),
         "/tf": FrameTransformsChannel("/tf", context=ctx),
@@ -107,7 +124,10 @@ def make_channels(ctx: foxglove.Context) -> dict[str, Callable[[Payload, int], N
     out: dict[str, Callable[[Payload, int], None]] = {
         topic: (lambda msg, t, ch=ch: ch.log(msg, log_time=t)) for topic, ch in typed.items()
     }
-    for topic, schema in JSON_SCHEMAS.items():
+    schemas = dict(JSON_SCHEMAS)
+    if signals:
+        schemas[SIGNALS_TOPIC] = signals_schema(signals)
+    for topic, schema in schemas.items():
         ch = foxglove.Channel(topic, schema=schema, context=ctx)
         out[topic] = ch.base.log  # takes (bytes, log_time)
     return out

@@ -112,7 +112,7 @@ def write_mcap(
             (cfg_name, cfg_type, cfg_data.encode()),
         ):
             writer.attach(log_time=0, create_time=0, name=name, media_type=media, data=data)
-        log = make_channels(ctx)
+        log = make_channels(ctx, list(rec.signals))
         count = 0
         try:
             for topic, payload, t_ns in iter_messages(rec, m):

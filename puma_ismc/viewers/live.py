@@ -102,7 +102,7 @@ class LiveStreamer:
         if self.server is None:
             # keep the context referenced: channels and server detach when it is collected
             self._ctx = ctx = foxglove.Context()
-            self._log = make_channels(ctx)
+            self._log = make_channels(ctx, list(self.rec.signals))
             self.server = foxglove.start_server(
                 name=f"{self.name}: {self.rec.name}",
                 host=self.host,
