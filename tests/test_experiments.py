@@ -8,6 +8,8 @@ import pytest
 from experiments import joint_space, task_space
 from puma_ismc.logs import read_episode
 
+pytestmark = pytest.mark.slow  # whole experiments, end to end
+
 SHORT = ["--set", "duration=6.0", "--no-serve"]
 
 

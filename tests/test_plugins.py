@@ -77,6 +77,7 @@ def test_controllers_listing_shows_parameters_units_and_defaults():
         assert words in p.stdout, words
 
 
+@pytest.mark.slow
 def test_user_pd_from_a_file_outside_the_repo_keeps_the_offset(tmp_path):
     # The Done-when of the open-harness issue: a PD plus gravity written by a user, selected
     # by import path on the command line, shows the offset −τ_l/Kp under load (eq. 9 with the
