@@ -51,22 +51,26 @@ class ControllerConfig:
 
     name: str = "ismc/sat"
     params: dict = field(default_factory=dict)
+    label: str = ""  #: shown in figures and reports instead of the controller's own label
 
     @classmethod
     def from_data(cls, data: Any, prefix: str) -> ControllerConfig:
         _table(data, prefix)
-        unknown = sorted(set(data) - {"name", "params"})
+        unknown = sorted(set(data) - {"name", "params", "label"})
         if unknown:
             raise ConfigError(
                 f"unknown key {prefix}{unknown[0]}; allowed keys in {prefix.rstrip('.')}: "
-                "name, params"
+                "name, params, label"
             )
         name = data.get("name", cls.name)
         if not isinstance(name, str) or not name:
             raise ConfigError(f"{prefix}name = {name!r}: must be a controller name (a string)")
+        label = data.get("label", "")
+        if not isinstance(label, str):
+            raise ConfigError(f"{prefix}label = {label!r}: must be a string")
         params = data.get("params", {})
         _table(params, f"{prefix}params.")
-        return cls(name, dict(params))
+        return cls(name, dict(params), label)
 
 
 @dataclass(frozen=True)
@@ -119,23 +123,68 @@ class ControllerTables:
         return dict(self.tables.get(key, {})), f"controller.{key}"
 
 
+#: Episode sections a variant may change besides the controller's parameters.
+VARIANT_SECTIONS = ("load", "noise", "variation")
+
+
+@dataclass(frozen=True)
+class Variants:
+    """Named readings of an experiment, ``[variants.<name>]``: a controller (``controller =
+    "ismc/sat"``), a ``label``, parameters that differ from its table (``params``), and episode
+    sections that differ (``load``, ``noise``, ``variation``, e.g. ``load = {added = true}``).
+    The ``controllers`` list then names the variant like a controller."""
+
+    tables: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_data(cls, data: Any, prefix: str) -> Variants:
+        _table(data, prefix)
+        allowed = {"controller", "label", "params", *VARIANT_SECTIONS}
+        for name, v in data.items():
+            _table(v, f"{prefix}{name}.")
+            unknown = sorted(set(v) - allowed)
+            if unknown:
+                raise ConfigError(
+                    f"unknown key {prefix}{name}.{unknown[0]}; allowed: "
+                    + ", ".join(sorted(allowed))
+                )
+            if not isinstance(v.get("controller"), str):
+                raise ConfigError(
+                    f"{prefix}{name}.controller must name a controller, e.g. 'ismc/sat'"
+                )
+            for sec in ("params", *VARIANT_SECTIONS):
+                _table(v.get(sec, {}), f"{prefix}{name}.{sec}.")
+        return cls({k: dict(v) for k, v in data.items()})
+
+    def to_data(self) -> dict:
+        return {k: dict(v) for k, v in self.tables.items()}
+
+
 def resolve_controllers(
-    names: tuple[str, ...], tables: ControllerTables, space: str
-) -> list[tuple[str, ControllerConfig]]:
-    """(slug, ControllerConfig with complete parameters) of each controller name; raises
-    ConfigError for a name that does not resolve, bad parameters or an unsupported space."""
+    names: tuple[str, ...], tables: ControllerTables, space: str, variants: Variants | None = None
+) -> list[tuple[str, ControllerConfig, dict]]:
+    """(slug, ControllerConfig with complete parameters, episode sections to change) of each
+    name of a ``controllers`` list: a controller or a variant; raises ConfigError for a name that
+    does not resolve, bad parameters or an unsupported space."""
     from puma_ismc.controllers import resolve
 
     out = []
     for name in names:
-        spec = resolve(name)
+        v = (variants.tables if variants else {}).get(name)
+        base = v["controller"] if v else name
+        spec = resolve(base)
         if not spec.supports(space):
             raise ConfigError(
                 f"controllers: {name} is {'/'.join(spec.entry.spaces)}-space only, "
                 f"but space = {space!r}"
             )
         table, key = tables.table_for(spec)
-        out.append((spec.slug, ControllerConfig(name, spec.params(space, table, key))))
+        if v:
+            table, key = {**table, **v.get("params", {})}, f"variants.{name}.params"
+        params = spec.params(space, table, key)
+        sections = {s: dict(v[s]) for s in VARIANT_SECTIONS if v and s in v}
+        ctrl = ControllerConfig(base, params, v.get("label", "") if v else "")
+        out.append((name if v else spec.slug, ctrl, sections))
     return out
 
 
@@ -166,11 +215,14 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class LoadConfig:
-    """Step load τ_l (N·m per joint) from ``time`` (s) on; the plant sees τ − τ_l (eq. 24)."""
+    """Step load (N·m per joint) from ``time`` (s) on. The plant sees τ − τ_l as eq. 24 writes it;
+    ``added = true`` takes the text's reading instead ("added to system torque inputs",
+    section 4): the plant sees τ + torque, i.e. τ_l = −torque."""
 
     enabled: bool = True
     time: float = _nonneg(default=5.0)
     torque: tuple[float, float, float] = _vec3((10.0, 10.0, 10.0))
+    added: bool = False
 
 
 @dataclass(frozen=True)
@@ -224,11 +276,14 @@ REFERENCE_CHOICES = ("constant", "sinusoid", "circle")
 
 @dataclass(frozen=True)
 class ExperimentConfig(EpisodeConfig):
-    """An experiment: one episode per (reference, controller) pair, all with the same seed
-    (common random numbers: every controller sees the same noise).
+    """An experiment: one episode per (reference, start, controller), each run for ``seeds``
+    noise seeds ``seed, seed + 1, …`` (the same seeds for every controller: common random
+    numbers), plus each one's noise-off twin and a small Monte-Carlo robustness check.
 
-    ``controllers`` names built-ins (``ismc/sat``) or users' classes (``module:Class``); their
-    parameters come from ``[controller.<name>]`` and ``[controller.params]`` tables.
+    ``controllers`` names built-ins (``ismc/sat``), users' classes (``module:Class``) or
+    ``[variants.<name>]``; parameters come from ``[controller.<name>]`` and
+    ``[controller.params]``. ``starts`` (task space): ``rest`` starts at ``initial.q0`` at rest,
+    ``path`` on the reference (IK at x_d(0)); empty: as ``initial`` says.
     """
 
     controller: ControllerTables = field(default_factory=ControllerTables)  # type: ignore[assignment]
@@ -238,30 +293,46 @@ class ExperimentConfig(EpisodeConfig):
     references: tuple[str, ...] = field(
         default=("constant",), metadata={"items": REFERENCE_CHOICES}
     )
+    variants: Variants = field(default_factory=Variants)
+    starts: tuple[str, ...] = field(default=(), metadata={"items": ("rest", "path"), "empty": True})
+    seeds: int = field(default=10, metadata={"min": 1})  #: noise seeds per claim
+    noise_off_twins: bool = True  #: also run every episode without noise (chattering causes)
+    robustness_draws: int = field(
+        default=10, metadata={"min": 0}
+    )  #: Monte-Carlo draws per controller
 
     def episodes(self) -> list[EpisodeConfig]:
-        """Every episode, with each controller's complete parameters; raises ConfigError for a
-        controller that cannot be resolved, bad parameters or two episodes of the same name."""
+        """Every episode of the first seed, with each controller's complete parameters; raises
+        ConfigError for a controller that cannot be resolved, bad parameters or two episodes of
+        the same name."""
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(EpisodeConfig)}
+        ctrls = resolve_controllers(self.controllers, self.controller, self.space, self.variants)
         out: list[EpisodeConfig] = []
         for ref in self.references:
-            for slug, controller in resolve_controllers(
-                self.controllers, self.controller, self.space
-            ):
-                ep = EpisodeConfig(
-                    **{
-                        **base,
-                        "name": f"{ref}-{slug}",
-                        "controller": controller,
-                        "reference": dataclasses.replace(self.reference, kind=ref),
-                    }
-                )
-                if any(e.name == ep.name for e in out):
-                    raise ConfigError(
-                        f"controllers: two controllers give the episode name {ep.name!r}; "
-                        "rename one of the classes"
+            for start in self.starts or ("",):
+                initial = self.initial
+                if start == "rest":
+                    initial = dataclasses.replace(initial, mode="given")
+                elif start == "path":
+                    initial = dataclasses.replace(initial, mode="ik")
+                prefix = "rest" if start == "rest" else ref
+                for slug, controller, sections in ctrls:
+                    ep = EpisodeConfig(
+                        **{
+                            **base,
+                            "name": f"{prefix}-{slug}",
+                            "controller": controller,
+                            "reference": dataclasses.replace(self.reference, kind=ref),
+                            "initial": initial,
+                        }
                     )
-                out.append(ep)
+                    ep = with_overrides(ep, **sections) if sections else ep
+                    if any(e.name == ep.name for e in out):
+                        raise ConfigError(
+                            f"controllers: two controllers give the episode name {ep.name!r}; "
+                            "rename one of the classes"
+                        )
+                    out.append(ep)
         return out
 
 
@@ -341,7 +412,7 @@ def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
             for item in value:
                 if item not in meta["items"]:
                     raise bad(f"{item!r} is unknown")
-            if not value:
+            if not value and not meta.get("empty"):
                 raise bad("empty")
             if len(set(value)) != len(value):
                 raise bad("an entry appears twice")
@@ -500,5 +571,7 @@ def with_overrides(cfg: EpisodeConfig, **sections) -> EpisodeConfig:
     changes = {}
     for name, value in sections.items():
         cur = getattr(cfg, name)
-        changes[name] = dataclasses.replace(cur, **value) if isinstance(value, dict) else value
+        if isinstance(value, dict):  # validated like a config file: names the bad key
+            value = from_dict(type(cur), {**to_dict(cur), **value}, f"{name}.")
+        changes[name] = value
     return dataclasses.replace(cfg, **changes)

@@ -153,7 +153,8 @@ def compute(rec: Recording) -> dict:
     out["steady_post_load"] = steady_error(out["post_load"], moving)
     params = rec.meta.get("controller", {}).get("params", {})
     if rec.meta.get("controller", {}).get("role") == "baseline" and "Kp" in params and applied:
-        out["pd_offset_predicted"] = predicted_pd_offset(rec, params["Kp"]).tolist()
+        scale = params.get("gravity_scale", 1.0)
+        out["pd_offset_predicted"] = predicted_pd_offset(rec, params["Kp"], scale).tolist()
     return out
 
 
@@ -165,19 +166,21 @@ def steady_error(window: dict, moving: bool) -> float:
     return largest(np.abs(window["rms" if moving else "mean"]).tolist())
 
 
-def predicted_pd_offset(rec: Recording, Kp: float, window: float = 1.0) -> np.ndarray:
-    """The steady error of PD plus gravity under a constant load, with Ĝ = G (eq. 9 plus τ_l).
+def predicted_pd_offset(
+    rec: Recording, Kp: float, gravity_scale: float = 1.0, window: float = 1.0
+) -> np.ndarray:
+    """The steady error of PD plus gravity under a constant load (eq. 9 plus τ_l), with
+    Ĝ = gravity_scale · G (the gravity model's error G̃ = G − Ĝ).
 
-    Joint space: Kp e = −τ_l ⇒ e = −τ_l/Kp (rad). Task space: Jᵀ Kp e = −τ_l ⇒
-    e = −J⁻ᵀ τ_l / Kp (m), averaged over the last ``window`` s (the post-load window), since on
-    a moving reference J changes along the path. Tracking lag adds to the measured offset.
+    Joint space: Kp e = −(τ_l + G̃) ⇒ e = −(τ_l + G̃)/Kp (rad). Task space: Jᵀ Kp e = −(τ_l + G̃)
+    ⇒ e = −J⁻ᵀ(τ_l + G̃)/Kp (m), averaged over the last ``window`` s (the post-load window),
+    since on a moving reference J changes along the path. Tracking lag adds to the measured
+    offset. τ_l is the load the plant saw at the end (its sign follows ``load.added``).
     """
-    tau_l = np.asarray(rec.config.load.torque, float)
+    sel = rec.t >= rec.t[-1] - window
+    q = rec.q[sel, :3]
+    need = rec.load[sel, :3] + (1.0 - gravity_scale) * pm.gravity(q)  # (n, 3) N·m
     if rec.config.space == "task":
-        sel = rec.t >= rec.t[-1] - window
-        Jt = np.swapaxes(pm.jacobian(rec.q[sel, :3]), -1, -2)
-        return (
-            -np.linalg.solve(Jt, np.broadcast_to(tau_l, (len(Jt), 3))[..., None])[..., 0].mean(0)
-            / Kp
-        )
-    return -tau_l / Kp
+        Jt = np.swapaxes(pm.jacobian(q), -1, -2)
+        return -np.linalg.solve(Jt, need[..., None])[..., 0].mean(0) / Kp
+    return -need.mean(0) / Kp

@@ -66,7 +66,7 @@ def test_every_builtin_is_registered_with_typed_parameters():
     for e in reg.values():
         for f in dataclasses.fields(e.params):
             assert "unit" in f.metadata and "doc" in f.metadata, (e.name, f.name)
-    assert set(reg["ismc"].variants) == {"sat", "sign", "tanh"}
+    assert set(reg["ismc"].variants) == {"sat", "sign", "tanh", "sat_term"}
 
 
 def test_controllers_listing_shows_parameters_units_and_defaults():

@@ -52,6 +52,13 @@ class ISMCParams:
     switching: Literal["sign", "sat", "tanh"] = param(
         "sat", "", "what replaces sgn in |s|^α sgn(s)", gain=False
     )
+    replaces: Literal["sgn", "term"] = param(
+        "sgn",
+        "",
+        "what the switching function replaces: only sgn in |s|^α sgn(s) (literal reading), or "
+        "the whole term |s|^α sgn(s) (the other reading of 'sgn(s_i) ≈ sat(s_i/5)')",
+        gain=False,
+    )
     phi: float = param(PAPER_PHI, "units of s", "boundary layer of sat(s/φ) and tanh(s/φ)", gt=0.0)
 
 
@@ -68,6 +75,11 @@ def _variant(sw: str, label: str, color: str, ls: str) -> Variant:
         "sat": _variant("sat", "ISMC, sat(s/φ)", "tab:red", "-"),
         "sign": _variant("sign", "ISMC, sgn(s)", "tab:green", "--"),
         "tanh": _variant("tanh", "ISMC, tanh(s/φ)", "tab:orange", "-."),
+        "sat_term": Variant(
+            {"switching": "sat", "replaces": "term"},
+            "ISMC, sat(s/φ) for |s|^α sgn(s)",
+            {"color": "tab:olive", "ls": "--"},
+        ),
     },
 )
 class ISMC(SpaceController):
@@ -83,6 +95,7 @@ class ISMC(SpaceController):
         self.alpha = float(p.alpha)
         self.switching = p.switching
         self._sw = switch(p.switching, p.phi)
+        self._term = p.replaces == "term"
         self._negK0 = -self.K0
         self.reset()
 
@@ -94,7 +107,8 @@ class ISMC(SpaceController):
 
     def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         s = ed + self.K * e
-        w = np.power(np.abs(s), self.alpha) * self._sw(s)  # |s|^α sgn(s), eq. 11
+        # |s|^α sgn(s) of eq. 10–11, sgn replaced by the switching function; or the whole term
+        w = self._sw(s) if self._term else np.power(np.abs(s), self.alpha) * self._sw(s)
         self.s = s
         self.tau0 = tau0 = self._tau0_next
         self._tau0_next = tau0 + self._dtK2 * w  # forward Euler of τ̇0 = K2 |s|^α sgn(s)

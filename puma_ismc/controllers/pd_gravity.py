@@ -24,6 +24,13 @@ class PDGravityParams:
     Kd: float = param(
         100.0, "N·m·s/rad (task N·s/m)", "derivative gain", gt=0.0, task_default=1000.0
     )
+    gravity_scale: float = param(
+        1.0,
+        "1",
+        "Ĝ = gravity_scale · G: a gravity model for masses × this (eq. 9's G̃)",
+        gain=False,
+        gt=0.0,
+    )
     gravity_at: Literal["measured", "reference"] = param(
         "measured",
         "",
@@ -55,10 +62,13 @@ class PDGravity(SpaceController):
         self.Kd = np.asarray(p.Kd, float)
         self._lam = self.Kp / self.Kd
         self.gravity_at = p.gravity_at
+        self.gravity_scale = float(p.gravity_scale)
         self.model = pm.TABLE1
 
     def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         return -self.Kd * (ed + self._lam * e)  # −Kp e − Kd ė
 
     def model_torque(self, q: np.ndarray, ref_pos: np.ndarray) -> np.ndarray:
-        return pm.gravity(ref_pos if self.gravity_at == "reference" else q, self.model)
+        g = pm.gravity(ref_pos if self.gravity_at == "reference" else q, self.model)
+        # G is linear in the link masses (Table 1's g1..g5), so a mass error scales it
+        return g if self.gravity_scale == 1.0 else self.gravity_scale * g

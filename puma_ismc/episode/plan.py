@@ -61,7 +61,7 @@ def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
         )
     if cfg.duration < p.control_period:
         raise ConfigError(f"duration = {cfg.duration}: must be at least one control period")
-    if cfg.space == "task" and cfg.initial.mode != "given":
+    if cfg.space == "task":  # the path's IK, from the reference's own branch (any q(0))
         r = cfg.reference
         # one period of the circle is the whole path (≤ 0.01 rad of phase between samples)
         t = np.linspace(0.0, min(cfg.duration, 2 * np.pi / max(r.omega, 1e-9)), 629)
@@ -76,6 +76,12 @@ def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
             ) from exc
 
 
+def path_start(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
+    """IK of the reference's first point on the branch nearest ``initial.ik_guess`` (rad)."""
+    x0 = ref.pos[0] if cfg.space == "task" else pm.forward_kinematics(ref.pos[0])
+    return refs.inverse_kinematics(x0, np.array(cfg.initial.ik_guess))
+
+
 def initial_state(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
     """q(0): the configured q0, or IK at x_d(0) from ``initial.ik_guess``."""
     mode = cfg.initial.mode
@@ -83,8 +89,7 @@ def initial_state(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
         mode = "ik" if cfg.space == "task" else "given"
     if mode == "given":
         return np.array(cfg.initial.q0)
-    x0 = ref.pos[0] if cfg.space == "task" else pm.forward_kinematics(ref.pos[0])
-    return refs.inverse_kinematics(x0, np.array(cfg.initial.ik_guess))
+    return path_start(cfg, ref)
 
 
 @dataclass(frozen=True)
@@ -127,10 +132,12 @@ def plan_episode(cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = 
         math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
     )
     nq, nqd = noise.sample(rng, n, nv)
-    load = StepLoad(cfg.load.time, cfg.load.torque, cfg.load.enabled).schedule(t)
+    sign = -1.0 if cfg.load.added else 1.0  # the text's reading: τ + torque, so τ_l = −torque
+    torque = tuple(sign * v for v in cfg.load.torque)
+    load = StepLoad(cfg.load.time, torque, cfg.load.enabled).schedule(t)
     q0 = initial_state(cfg, ref)
-    if cfg.space == "task":
-        q_ref = refs.joint_path(ref.pos, q0)
+    if cfg.space == "task":  # the joint path follows the reference's branch, whatever q(0)
+        q_ref = refs.joint_path(ref.pos, path_start(cfg, ref))
         qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
     else:
         q_ref, qd_ref = ref.pos, ref.vel
