@@ -70,6 +70,7 @@ class ControllerConfig:
             raise ConfigError(f"{prefix}label = {label!r}: must be a string")
         params = data.get("params", {})
         _table(params, f"{prefix}params.")
+        _writable(params, f"{prefix}params.")
         return cls(name, dict(params), label)
 
 
@@ -110,6 +111,7 @@ class ControllerTables:
                     f"and one per registered controller: {', '.join(sorted(reg))}{hint}"
                 )
             _table(value, f"{prefix}{key}.")
+            _writable(value, f"{prefix}{key}.")
             if key != "params":  # typed validation now; space defaults are added per episode
                 from_dict(reg[key].params, value, f"{prefix}{key}.")
         return cls({k: dict(v) for k, v in data.items()})
@@ -186,6 +188,19 @@ def resolve_controllers(
         ctrl = ControllerConfig(base, params, v.get("label", "") if v else "")
         out.append((name if v else spec.slug, ctrl, sections))
     return out
+
+
+def _writable(params: dict, prefix: str) -> None:
+    """Parameters must be numbers, booleans, strings or lists of them: what run.json and the
+    recorded config.toml can hold, so that the run can be repeated from its files."""
+    for k, v in params.items():
+        try:
+            _toml_value(v)
+        except TypeError:
+            raise ConfigError(
+                f"{prefix}{k} = {v!r}: a parameter must be a number, a boolean, a string or a "
+                "list of them"
+            ) from None
 
 
 def _table(data: Any, prefix: str) -> None:
@@ -307,6 +322,7 @@ class ExperimentConfig(EpisodeConfig):
         the same name."""
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(EpisodeConfig)}
         ctrls = resolve_controllers(self.controllers, self.controller, self.space, self.variants)
+        self._check_tables_used([c.name for _, c, _ in ctrls])
         out: list[EpisodeConfig] = []
         for ref in self.references:
             for start in self.starts or ("",):
@@ -329,11 +345,26 @@ class ExperimentConfig(EpisodeConfig):
                     ep = with_overrides(ep, **sections) if sections else ep
                     if any(e.name == ep.name for e in out):
                         raise ConfigError(
-                            f"controllers: two controllers give the episode name {ep.name!r}; "
-                            "rename one of the classes"
+                            f"controllers: two entries give the episode name {ep.name!r} (a "
+                            "controller listed twice, or two classes of the same name)"
                         )
                     out.append(ep)
         return out
+
+    def _check_tables_used(self, names: list[str]) -> None:
+        """A parameter table that no listed controller reads is a mistake: say so."""
+        from puma_ismc.controllers import resolve
+
+        used = set()
+        for n in names:
+            spec = resolve(n)
+            used.add(spec.entry.name if spec.builtin else "params")
+        for key, table in self.controller.tables.items():
+            if table and key not in used:
+                raise ConfigError(
+                    f"controller.{key} is set ({', '.join(sorted(table))}) but no controller "
+                    f"of the list reads it; controllers: {', '.join(self.controllers)}"
+                )
 
 
 # --------------------------------------------------------------------------------- loading
@@ -524,7 +555,7 @@ def load_experiment(
     if issubclass(cls, ExperimentConfig):
         for section, keys in EXPERIMENT_SET_KEYS.items():
             for key in keys:
-                if key in data.get(section, {}):
+                if isinstance(data.get(section), dict) and key in data[section]:
                     raise ConfigError(
                         f"{section}.{key} is set per episode by the experiment's `references` "
                         "list; change that instead, e.g. --set \"references=['sinusoid']\""

@@ -5,6 +5,7 @@ Each function takes the recordings of one reference (one per controller) and wri
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import matplotlib
@@ -15,6 +16,7 @@ import numpy as np  # noqa: E402
 
 from puma_ismc import paper_model as pm  # noqa: E402
 from puma_ismc.controllers import resolve  # noqa: E402
+from puma_ismc.controllers.registry import PLUGIN_COLORS  # noqa: E402
 from puma_ismc.episode import Recording  # noqa: E402
 from puma_ismc.exceptions import ConfigError  # noqa: E402
 from puma_ismc.metrics import true_error  # noqa: E402
@@ -22,8 +24,13 @@ from puma_ismc.metrics import true_error  # noqa: E402
 
 def _style(rec: Recording) -> dict:
     """The controller's registered label and line style (a user's: its class name, a colour
-    that depends on its name)."""
+    that depends on its name; a named variant of an experiment: its label, and a colour that
+    depends on the label, dash-dotted)."""
     spec = resolve_for(rec)
+    label = rec.config.controller.label
+    if label:
+        color = PLUGIN_COLORS[zlib.crc32(label.encode()) % len(PLUGIN_COLORS)]
+        return {"color": color, "ls": "-.", "label": label, "lw": 1.2}
     return {**spec.style, "label": spec.label, "lw": 1.2}
 
 
@@ -158,5 +165,93 @@ def task_path(recs: list[Recording], path: Path, title: str) -> Path:
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _after_load(rec: Recording, margin: float = 1.0) -> np.ndarray:
+    """Rows of the steady window after the load transient (the chattering window)."""
+    c = rec.config.load
+    t0 = c.time + margin if c.enabled and c.time <= rec.t[-1] else rec.t[-1] - 4.0
+    return rec.t >= t0
+
+
+def torque_psd(recs: list[Recording], quiet: list[Recording], path: Path, title: str) -> Path:
+    """Torque PSD per controller (Welch, joints summed) after the load: noise on (solid) and
+    its noise-off twin (dotted). A peak shared by every controller is the sensor noise's; one
+    that survives without noise is the switching's own."""
+    from scipy.signal import welch
+
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    twins = {q.name.split("~")[0]: q for q in quiet}
+    for r in recs:
+        st = _style(r)
+        for rec, ls, suffix in ((r, "-", ""), (twins.get(r.name), ":", " (noise off)")):
+            if rec is None:
+                continue
+            sel = _after_load(rec)
+            f, p = welch(rec.tau[sel, :3], fs=1.0 / rec.dt, nperseg=min(1024, sel.sum()), axis=0)
+            ax.semilogy(f[1:], p.sum(axis=1)[1:] + 1e-16, color=st["color"], ls=ls, lw=1.0,
+                        label=st["label"] + suffix)  # fmt: skip
+    ax.axvline(50.0, color="0.5", lw=0.7, ls="--")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("torque PSD, joints summed (N²·m²/Hz)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def sliding(recs: list[Recording], path: Path, title: str) -> Path:
+    """|s| per axis on a log scale for the controllers that record s, with their ±φ boundary
+    layer and the reaching time (the first time |s| ≤ φ on every axis). The paper's eq. 16
+    bounds the set reached in finite time by |s_i| ≤ (d0/k1)^(1/α); its d0 (a bound on the
+    disturbance Δ) is not given, so the figure shows the boundary layer φ as the set the
+    smoothed law can reach at best."""
+    withs = [r for r in recs if "s" in r.signals]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for r in withs:
+        st = _style(r)
+        s = np.abs(r.signals["s"])
+        phi = r.config.controller.params.get("phi")
+        inside = (s <= phi).all(axis=1) if phi else np.zeros(len(s), bool)
+        reach = r.t[np.argmax(inside)] if inside.any() else None
+        for i, ax in enumerate(axes):
+            ax.semilogy(r.t, s[:, i] + 1e-12, **st)
+            if phi and r.config.controller.params.get("switching") != "sign":
+                ax.axhline(phi, color=st["color"], lw=0.6, ls=":")
+            if reach is not None and i == 0:
+                ax.axvline(reach, color=st["color"], lw=0.6, ls="--")
+    for i, ax in enumerate(axes):
+        _load_line(ax, recs[0])
+        ax.set_ylabel(f"|s{i + 1}|")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def phase_portrait(recs: list[Recording], path: Path, title: str) -> Path:
+    """The true (e, ė) per axis after the first 0.2 s, with the sliding line ė = −K e (K of
+    the ISMC's surface, 5 1/s in the paper), as in the paper's fig. 9."""
+    task = recs[0].config.space == "task"
+    unit, vunit = ("mm", "mm/s") if task else ("mrad", "mrad/s")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.5))
+    K = next((r.config.controller.params["K"] for r in recs if "K" in r.config.controller.params),
+             5.0)  # fmt: skip
+    for i, ax in enumerate(axes):
+        lim = 0.0
+        for r in recs:
+            sel = r.t >= 0.2
+            e, ed = r.e[sel, i] * 1e3, r.ed[sel, i] * 1e3
+            ax.plot(e, ed, **{**_style(r), "lw": 0.8})
+            lim = max(lim, float(np.nanmax(np.abs(e))))
+        x = np.linspace(-lim, lim, 3)
+        ax.plot(x, -K * x, color="k", lw=1.0, ls="--", label=f"ė = −{K:g} e")
+        ax.set_xlabel(f"e{i + 1} ({unit})")
+        ax.set_ylabel(f"ė{i + 1} ({vunit})")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
     fig.suptitle(title)
     return _save(fig, path)

@@ -88,14 +88,137 @@ def load_applied(rec: Recording) -> bool:
     return bool(rec.config.load.enabled and len(rec.t) and rec.config.load.time <= rec.t[-1])
 
 
-def static_torque(rec: Recording, window: float = 0.5) -> np.ndarray:
-    """G(q) + τ_l averaged over the last ``window`` s (N·m), the torque a steady state needs."""
-    sel = rec.t >= rec.t[-1] - window
+def static_torque(rec: Recording, window: float = 0.5, sel: np.ndarray | None = None) -> np.ndarray:
+    """G(q) + τ_l averaged over the last ``window`` s (or the rows ``sel``), N·m: the torque a
+    steady state needs."""
+    sel = rec.t >= rec.t[-1] - window if sel is None else sel
     return pm.gravity(rec.q[sel, :3]).mean(axis=0) + rec.load[sel, :3].mean(axis=0)
+
+
+#: "Zero" steady-state error, per space: 5 % of PD plus gravity's offset under the paper's
+#: load and gains, so small against the effect the paper contrasts it with. Joint space:
+#: 0.05 · 10 N·m / 500 N·m/rad = 1 mrad. Task space: 0.05 · ‖J⁻ᵀτ_l‖∞/Kp ≈ 0.05 · 10 mm on the
+#: paper's circle (10 N·m, Kp = 5000 N/m) = 0.5 mm. Fixed, so that a verdict does not move
+#: when another controller's gains change. Also the band of the load-recovery time.
+ZERO_ERROR = {"joint": 1e-3, "task": 5e-4}
+#: Settling bands reported (fractions of the step); the claims use 5 % (see report.py).
+SETTLING_BANDS = (0.02, 0.05, 0.10)
+#: The load-recovery time smooths |e| over this window (s): the true error jitters with the
+#: noise the controller feeds back, and one noisy sample must not count as "not recovered".
+RECOVERY_SMOOTHING_S = 0.1
+#: Chattering is measured after the load transient: from load time + this (s) to the end.
+CHATTER_AFTER_LOAD_S = 1.0
+#: Frequencies above this count as chattering power (Hz).
+HF_HZ = 50.0
+
+
+def _integral(rec: Recording, sel: np.ndarray) -> dict:
+    """−τ0 (what the integral term supplies; the law subtracts τ0) against G(q) + τ_l over the
+    rows ``sel``; task space compares forces, J⁻ᵀ(G + τ_l) (N)."""
+    comp = -rec.signals["tau0"][sel].mean(axis=0)
+    need = static_torque(rec, sel=sel)
+    if rec.config.space == "task":
+        J = pm.jacobian(rec.q[sel, :3].mean(axis=0))
+        need = np.linalg.solve(J.T, need)
+    return {
+        "minus_tau0": comp.tolist(),
+        "static_target": need.tolist(),
+        "abs_error": np.abs(comp - need).tolist(),
+        "unit": "N" if rec.config.space == "task" else "N·m",
+    }
+
+
+def load_recovery(t: np.ndarray, err: np.ndarray, t_load: float, band: float, dt: float) -> float:
+    """Time (s) from the load step until the error, smoothed over RECOVERY_SMOOTHING_S, stays
+    within ``band`` on every axis until the end; 0 if it never leaves, inf if it never
+    returns, NaN if there is no load in the episode."""
+    after = t >= t_load
+    if not after.any() or t_load > t[-1]:
+        return math.nan
+    w = max(1, round(RECOVERY_SMOOTHING_S / dt))
+    e = err[after]
+    kernel = np.ones(w) / w
+    smooth = np.stack(
+        [np.convolve(e[:, i], kernel, mode="full")[: len(e)] for i in range(e.shape[1])], 1
+    )
+    n = np.minimum(np.arange(1, len(e) + 1), w)  # the first w − 1 rows average fewer samples
+    smooth = smooth * w / n[:, None]
+    outside = np.nonzero((np.abs(smooth) > band).any(axis=1))[0]
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] == len(e) - 1:
+        return math.inf
+    return float(t[after][outside[-1] + 1] - t_load)
+
+
+def sliding_variable(rec: Recording) -> np.ndarray | None:
+    """The controller's s: its ``s`` signal, else ė + λ e of the measured error with λ = K or
+    Kp/Kd of its parameters (PD's sliding variable); None if neither exists."""
+    if "s" in rec.signals:
+        return rec.signals["s"]
+    p = rec.meta.get("controller", {}).get("params", {})
+    lam = p.get("K") if "K" in p else (p["Kp"] / p["Kd"] if "Kp" in p and "Kd" in p else None)
+    return None if lam is None else rec.ed_meas + lam * rec.e_meas
+
+
+def chattering(rec: Recording, t_from: float) -> dict:
+    """Chattering as sliding-mode papers measure it, over t ≥ ``t_from`` (a steady window):
+    total variation Σ|Δτ|/T (N·m/s), RMS of Δτ (N·m), the torque PSD (Welch, summed over the
+    joints) with its peak frequency (Hz, above 1 Hz) and its power above HF_HZ (N·m²), and the
+    zero-crossing rate of s (1/s, mean over the axes). tv and rms_dtau are the largest over the
+    joints. NaN where the window is too short."""
+    from scipy.signal import welch
+
+    sel = rec.t >= t_from
+    tau = rec.tau[sel, :3]
+    n = len(tau)
+    nan = {k: math.nan for k in ("tv", "rms_dtau", "psd_peak_hz", "hf_power",
+                                  "s_zero_crossings_per_s")}  # fmt: skip
+    if n < 64:
+        return nan
+    dt = rec.dt
+    T = n * dt
+    d = np.diff(tau, axis=0)
+    f, p = welch(tau, fs=1.0 / dt, nperseg=min(1024, n), axis=0, detrend="constant")
+    total = p.sum(axis=1)
+    above1 = f > 1.0
+    out = {
+        "tv": float((np.abs(d).sum(axis=0) / T).max()),
+        "rms_dtau": float(np.sqrt((d**2).mean(axis=0)).max()),
+        "psd_peak_hz": float(f[above1][np.argmax(total[above1])]),
+        "hf_power": float(np.trapezoid(total[f > HF_HZ], f[f > HF_HZ])),
+        "s_zero_crossings_per_s": math.nan,
+    }
+    s = sliding_variable(rec)
+    if s is not None:
+        s = s[sel]
+        flips = (np.signbit(s[1:]) != np.signbit(s[:-1])).sum(axis=0)
+        out["s_zero_crossings_per_s"] = float(flips.mean() / T)
+    return out
+
+
+def _undefined(rec: Recording) -> dict:
+    """The metrics of an episode that ended before its first step: every value NaN."""
+    nan3, win = [math.nan] * 3, {"mean": [math.nan] * 3, "max": [math.nan] * 3,
+                                 "rms": [math.nan] * 3}  # fmt: skip
+    keys = ("tv", "rms_dtau", "psd_peak_hz", "hf_power", "s_zero_crossings_per_s")
+    return {
+        "status": rec.status, "message": rec.message, "space": rec.config.space,
+        "unit": "m" if rec.config.space == "task" else "rad", "step": nan3,
+        "starts_on_reference": False, "load_applied": False, "overshoot_pct": nan3,
+        **{f"settling_{round(b * 100)}pct_s": nan3 for b in SETTLING_BANDS},
+        "pre_load": win, "post_load": win, "velocity_pre_load": win, "load_recovery_s": math.nan,
+        "chattering": dict.fromkeys(keys, math.nan), "load_peak": nan3, "IAE": nan3,
+        "ISE": nan3, "ITAE": nan3, "peak_torque_Nm": nan3, "saturation_s": nan3,
+        "moving_reference": rec.config.reference.kind != "constant",
+        "steady_pre_load": math.nan, "steady_post_load": math.nan,
+    }  # fmt: skip
 
 
 def compute(rec: Recording) -> dict:
     """All metrics of ``rec`` as a JSON-friendly dict (lists are per joint or per axis)."""
+    if len(rec.t) == 0:
+        return _undefined(rec)
     t, dt = rec.t, rec.dt
     err = true_error(rec)
     cfg = rec.config
@@ -118,10 +241,17 @@ def compute(rec: Recording) -> dict:
         "starts_on_reference": bool(np.abs(e0).max() <= 1e-6),
         "load_applied": applied,
         "overshoot_pct": overshoot.tolist(),
-        "settling_2pct_s": _settling(t[pre], err[pre], 0.02 * scale).tolist(),
-        "settling_5pct_s": _settling(t[pre], err[pre], 0.05 * scale).tolist(),
+        **{
+            f"settling_{round(b * 100)}pct_s": _settling(t[pre], err[pre], b * scale).tolist()
+            for b in SETTLING_BANDS
+        },
         "pre_load": _window(t, err, t_load - 1.0, t_load),
         "post_load": _window(t, err, t[-1] - 1.0 + dt / 2, t[-1] + dt),
+        "velocity_pre_load": _window(t, rec.ed, t_load - 1.0, t_load),
+        "load_recovery_s": load_recovery(t, err, t_load, ZERO_ERROR[cfg.space], dt)
+        if applied
+        else math.nan,
+        "chattering": chattering(rec, t_load + CHATTER_AFTER_LOAD_S if applied else t[-1] - 4.0),
         "load_peak": (np.abs(err[~pre]).max(axis=0).tolist() if (~pre).any() else [math.nan] * 3),
         "IAE": (np.abs(err).sum(axis=0) * dt).tolist(),
         "ISE": ((err**2).sum(axis=0) * dt).tolist(),
@@ -135,18 +265,10 @@ def compute(rec: Recording) -> dict:
         ),
     }
     if "tau0" in rec.signals and len(t) > 1:  # an integral state that the law subtracts
-        sel = t >= t[-1] - 0.5
-        comp = -rec.signals["tau0"][sel].mean(axis=0)
-        need = static_torque(rec)
-        if cfg.space == "task":
-            J = pm.jacobian(rec.q[sel, :3].mean(axis=0))
-            need = np.linalg.solve(J.T, need)
-        out["integral"] = {
-            "minus_tau0_final": comp.tolist(),
-            "static_target": need.tolist(),
-            "abs_error": np.abs(comp - need).tolist(),
-            "unit": "N" if cfg.space == "task" else "N·m",
-        }
+        out["integral"] = _integral(rec, t >= t[-1] - 0.5)  # at the end (after the load)
+        before = (t >= t_load - 0.5) & (t < t_load)
+        if before.any():
+            out["integral_pre_load"] = _integral(rec, before)
     moving = cfg.reference.kind != "constant"
     out["moving_reference"] = moving
     out["steady_pre_load"] = steady_error(out["pre_load"], moving)

@@ -10,7 +10,7 @@ from puma_ismc.logs import read_episode
 
 pytestmark = pytest.mark.slow  # whole experiments, end to end
 
-SHORT = ["--set", "duration=6.0", "--no-serve"]
+SHORT = ["--set", "duration=6.0", "--no-serve", "--seeds", "2", "--set", "robustness_draws=2"]
 
 
 @pytest.fixture(scope="module")
@@ -37,10 +37,28 @@ def test_task_space_writes_every_output(task_run, capsys):
 def test_task_space_report_has_claims_and_versions(task_run):
     _, out = task_run
     report = (out / "report.md").read_text()
-    assert "| claim | episode | controller | measured | threshold | verdict |" in report
+    assert "| id | controller | reference | seeds | mean | 95 % interval | threshold |" in report
     assert "zero steady-state error under load" in report and "mujoco 4." in report
     metrics = json.loads((out / "metrics.json").read_text())
-    m = metrics["circle-ismc_sat"]
+    assert metrics["seeds"] == [2026, 2027]
+    keys = {"id", "controller", "reference", "seeds", "mean", "ci95", "threshold", "verdict"}
+    assert all(keys <= set(c) for c in metrics["claims"])
+    ids = {c["id"] for c in metrics["claims"]}
+    assert {
+        "no_overshoot",
+        "settling_time",
+        "zero_error_load",
+        "pd_offset",
+        "robustness",
+        "torque_similarity",
+        "model_free",
+        "velocity_tracking",
+        "load_recovery",
+    } <= ids
+    rest = [c for c in metrics["claims"] if c["reference"] == "rest" and c["id"] == "no_overshoot"]
+    assert rest and all(c["verdict"] != "n/a" for c in rest)  # from rest: a transient to judge
+    m = metrics["episodes"]["circle-ismc_sat"]
+    assert set(m["chattering"]["noise_off"]) == set(m["chattering"]) - {"noise_off"}
     assert m["controller"] == "ismc/sat" and m["params"]["switching"] == "sat"
     assert m["config"]["controller"]["params"]["K0"] == 600.0  # the paper's task-space gains
     run = json.loads((out / "run.json").read_text())
@@ -68,10 +86,11 @@ def test_joint_space_claims_verdicts_follow_physics(tmp_path):
          "--set", "references=['constant']", "--set", "controllers=['pd_gravity', 'ismc/sign']",
          "--out", str(tmp_path)]
     )  # fmt: skip
-    verdict = {(c.claim, c.episode): c.verdict for c in result.claims}
-    assert verdict[("PD plus gravity keeps an offset under load", "constant-pd_gravity")] == "holds"
-    assert verdict[("zero steady-state error under load", "constant-ismc_sign")] == "holds"
-    assert verdict[("τ0 converges to G + τ_l", "constant-ismc_sign")] == "holds"
+    verdict = {(c.id.value, c.episode): c.verdict for c in result.claims}
+    assert verdict[("pd_offset", "constant-pd_gravity")] == "holds"
+    assert verdict[("zero_error_load", "constant-ismc_sign")] == "holds"
+    assert verdict[("tau0_gravity_load", "constant-ismc_sign")] == "holds"
+    assert verdict[("model_free", "constant-ismc_sign")] == "holds"
 
 
 def test_benchmark_runs_and_reports_ratios(tmp_path):
@@ -89,25 +108,23 @@ def test_benchmark_runs_and_reports_ratios(tmp_path):
 @pytest.mark.parametrize(
     "exc, code, status", [(RuntimeError, 1, "error"), (KeyboardInterrupt, 130, "interrupted")]
 )
-def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(
-    tmp_path, monkeypatch, exc, code, status
-):
-    import experiments.common.runner as common
-
-    real = common.run_episode
-
-    def failing(cfg, model=None):
-        def boom(k):
-            if k == 2500:
-                raise exc("forced mid-episode")
-
-        return real(cfg, model, on_step=boom)
-
-    monkeypatch.setattr(common, "run_episode", failing)
+def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(tmp_path, exc, code, status):
+    # a user's controller that raises at t = 2.5 s: its episodes stop there, and the one of
+    # the first seed is written as a finalized MCAP with its 2500 steps
+    (tmp_path / "boom.py").write_text(
+        "import numpy as np\n"
+        "class Boom:\n"
+        "    def reset(self, shape): pass\n"
+        "    def __call__(self, t, q, qd, rp, rv, ra):\n"
+        f"        if t >= 2.5 - 1e-9: raise {exc.__name__}('forced mid-episode')\n"
+        "        return np.zeros(3)\n"
+    )
+    out = tmp_path / "run"
     with pytest.raises(SystemExit) as e:
-        task_space.main([*SHORT, "--out", str(tmp_path)])
+        task_space.main([*SHORT, "--set", f"controllers=['{tmp_path / 'boom.py'}:Boom']",
+                         "--out", str(out)])  # fmt: skip
     assert e.value.code == code
-    ep = read_episode(tmp_path / "circle-pd_gravity.mcap")  # the first episode, cut at 2.5 s
+    ep = read_episode(out / "circle-Boom.mcap")
     assert ep.complete and ep.status == status and len(ep.arrays["t"]) == 2500
     assert "forced mid-episode" in ep.message
 

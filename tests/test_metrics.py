@@ -23,9 +23,10 @@ def synthetic(e: np.ndarray, tau: np.ndarray | None = None, load_time: float = 5
     t = np.arange(n) * DT
     zeros = np.zeros((n, 3))
     cfg = EpisodeConfig(duration=n * DT, load=LoadConfig(time=load_time))
+    ed = np.gradient(e, DT, axis=0)
     arrays = {
-        "t": t, "e": e, "q": zeros, "qd": zeros, "load": zeros,
-        "tau": zeros if tau is None else tau, "saturated": np.zeros((n, 3), bool),
+        "t": t, "e": e, "ed": ed, "e_meas": e, "ed_meas": ed, "q": zeros, "qd": zeros,
+        "load": zeros, "tau": zeros if tau is None else tau, "saturated": np.zeros((n, 3), bool),
     }  # fmt: skip
     meta = {"controller": {"name": "x", "role": "subject", "params": {}}}
     return Recording("synthetic", cfg, arrays, {}, "ok", "", meta)
@@ -36,7 +37,10 @@ def decay(e0: np.ndarray, lam: float, n: int = 10_000) -> np.ndarray:
     return e0[None, :] * np.exp(-lam * t)[:, None]
 
 
-@pytest.mark.parametrize("band, key", [(0.02, "settling_2pct_s"), (0.05, "settling_5pct_s")])
+@pytest.mark.parametrize(
+    "band, key",
+    [(0.02, "settling_2pct_s"), (0.05, "settling_5pct_s"), (0.10, "settling_10pct_s")],
+)
 @pytest.mark.parametrize("lam", [5.0, 12.5])
 def test_exponential_decay_settles_at_ln_one_over_band_over_lambda(band, key, lam):
     e0 = np.array([0.8, -1.6, 0.8])
@@ -72,12 +76,42 @@ def test_steady_offset_and_windows():
     assert steady_error(m["pre_load"], moving=True) == pytest.approx(1e-4 / math.sqrt(2))
 
 
-def test_chattering_is_rms_of_torque_steps():
-    n, A = 2000, 3.0
+def test_chattering_of_a_period_2_limit_cycle():
+    # τ = ±A alternating every step: a period-2 limit cycle at the Nyquist frequency. Without a
+    # load the chattering window is the last 4 s (4000 samples): every step jumps by 2A, so
+    # RMS Δτ = 2A and the total variation is 2A · 3999 / (4000 · dt); the PSD peaks at fs/2.
+    n, A = 6000, 3.0
     tau = A * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None] * np.ones((1, 3))
     m = compute(synthetic(np.zeros((n, 3)), tau, load_time=100.0))
-    np.testing.assert_allclose(m["chattering_Nm"], 2 * A)  # every step jumps by 2A
+    c = m["chattering"]
+    assert c["rms_dtau"] == pytest.approx(2 * A, rel=1e-12)
+    assert c["tv"] == pytest.approx(2 * A * 3999 / (4000 * DT), rel=1e-9)
+    assert c["psd_peak_hz"] == pytest.approx(0.5 / DT)
+    assert c["hf_power"] > 0
     np.testing.assert_allclose(m["peak_torque_Nm"], A)
+
+
+def test_chattering_of_a_slow_sine_has_no_high_frequency_power():
+    # a 5 Hz sine: the PSD peaks at 5 Hz (within one Welch bin, fs/1024 ≈ 1 Hz) and the power
+    # above 50 Hz is a tiny fraction of the total (leakage of the Hann window only)
+    n, A = 6000, 2.0
+    t = np.arange(n) * DT
+    tau = A * np.sin(2 * np.pi * 5.0 * t)[:, None] * np.ones((1, 3))
+    c = compute(synthetic(np.zeros((n, 3)), tau, load_time=100.0))["chattering"]
+    assert abs(c["psd_peak_hz"] - 5.0) <= 1.0 / (1024 * DT)
+    total = 3 * A**2 / 2  # the variance of the three sines
+    assert c["hf_power"] < 1e-3 * total
+
+
+def test_load_recovery_time_of_a_decaying_offset():
+    # after the load at 5 s the error jumps to 20 mrad and decays as e^(−λ(t − 5)); smoothed
+    # over 0.1 s it leaves the 1 mrad band at ln(20)/λ plus about half the smoothing window
+    lam, n = 5.0, 10_000
+    t = np.arange(n) * DT
+    e = np.where(t >= 5.0, 0.02 * np.exp(-lam * np.clip(t - 5.0, 0, None)), 0.0)
+    m = compute(synthetic(np.repeat(e[:, None], 3, axis=1)))
+    expected = np.log(20) / lam
+    assert expected <= m["load_recovery_s"] <= expected + 0.1
 
 
 def test_switching_functions():

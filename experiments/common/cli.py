@@ -39,6 +39,14 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
         "parameters come from [controller.params] (--set controller.params.Kp=300); repeatable",
     )
     ap.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="noise seeds per claim (default: the config's `seeds`, 10); the first seed's "
+        "episodes are written in full",
+    )
+    ap.add_argument(
         "--out", type=Path, default=None, help="run folder (default ./logs/<time>-<name>/)"
     )
     ap.add_argument(

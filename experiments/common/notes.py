@@ -8,9 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from puma_ismc import paper_model as pm
+from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import ExperimentConfig
 from puma_ismc.episode import Recording
-from puma_ismc.report import Claim, ClaimId
+from puma_ismc.report import show
 
 
 @dataclass
@@ -19,9 +20,10 @@ class RunResult:
 
     out: object  #: the run folder (Path)
     config: ExperimentConfig
-    recordings: list[Recording]
-    metrics: dict[str, dict]
-    claims: list[Claim]
+    recordings: list[Recording]  #: the first seed's
+    metrics: dict[str, dict]  #: the first seed's, by episode
+    claims: list[ClaimRow]  #: over the seeds
+    sim: object = None  #: the SimulationResult
 
 
 def _params(rec: Recording) -> dict:
@@ -93,7 +95,8 @@ def failure_notes(result: RunResult) -> list[str]:
         out.append(
             f"- **{c.controller} on a moving reference** (`{c.episode}`): with no feed-forward "
             f"it lags by about {what}, RMS ≈ {est * 1e3:.2g} {unit} here "
-            f"({c.measured}); the paper's 'zero steady-state error' cannot hold without it."
+            f"({show(c.mean, c.unit)}); the paper's 'zero steady-state error' cannot hold "
+            "without it."
         )
     for c in failed:
         r = by[c.episode]
@@ -102,7 +105,8 @@ def failure_notes(result: RunResult) -> list[str]:
         ):
             noise = "on" if r.config.noise.enabled else "off"
             out.append(
-                f"- **exact-sign ISMC on a moving reference** (`{c.episode}`, {c.measured}, "
+                f"- **exact-sign ISMC on a moving reference** (`{c.episode}`, "
+                f"{show(c.mean, c.unit)}, "
                 f"noise {noise}): with noise on, the switching term amplifies the measurement "
                 "noise and the error stays above the threshold; run it with "
                 "`--set noise.enabled=false` to see the noise-free error."

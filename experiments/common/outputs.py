@@ -1,15 +1,20 @@
-"""What a run writes besides its recordings: run.json, metrics.json, report.md, the terminal
-summary."""
+"""What a run writes besides its recordings: run.json, metrics.json, report.md, the extra
+figures, the terminal summary."""
 
 from __future__ import annotations
 
 import json
+import math
+from datetime import datetime
 from pathlib import Path
 
+import numpy as np
+
 from experiments.common.cli import json_safe
-from puma_ismc import report
+from puma_ismc import figures, report
+from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import ExperimentConfig, to_dict
-from puma_ismc.episode import Recording
+from puma_ismc.metrics import SETTLING_BANDS, largest
 from puma_ismc.provenance import versions
 
 
@@ -18,38 +23,131 @@ def write_json(path: Path, data: object) -> Path:
     return path
 
 
-def episode_entry(rec: Recording, metrics: dict) -> dict:
-    """One episode's entry in metrics.json: its controller, full config and metrics."""
+def _over_seeds(ms: list[dict]) -> dict:
+    """Mean and spread over the seeds of the headline metrics."""
+    out = {}
+    for key, get in (
+        ("steady_pre_load", lambda m: m["steady_pre_load"]),
+        ("steady_post_load", lambda m: m["steady_post_load"]),
+        ("overshoot_pct", lambda m: largest(m["overshoot_pct"])),
+        ("settling_5pct_s", lambda m: largest(m["settling_5pct_s"])),
+        ("rms_dtau_Nm", lambda m: m["chattering"]["rms_dtau"]),
+    ):
+        v = np.array([get(m) for m in ms], float)
+        out[key] = {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
+    return out
+
+
+def episode_entry(res) -> dict:
+    """One episode's entry in metrics.json: its controller, full config, the first seed's
+    metrics, chattering with its noise-off twin's, and headline metrics over the seeds."""
+    rec = res.recording
     info = rec.meta["controller"]
+    chatter = dict(res.metrics[0]["chattering"])
+    if res.quiet_metrics is not None:
+        chatter["noise_off"] = res.quiet_metrics["chattering"]
     return {
         "controller": info["name"],
         "label": info["label"],
+        "role": info["role"],
         "params": info["params"],
         "signals": info["signals"],
         "batch_mode": rec.meta.get("batch_mode"),
         "reference": rec.config.reference.kind,
         "config": to_dict(rec.config),
-        "metrics": metrics,
+        "metrics": res.metrics[0],
+        "chattering": chatter,
+        "over_seeds": _over_seeds(res.metrics),
     }
+
+
+def chattering_figures(sim, out: Path) -> list[tuple[str, Path]]:
+    """The torque PSD, s(t) near the surface and the phase portraits, per group."""
+    figs = []
+    groups = dict.fromkeys(r.config.name.split("-", 1)[0] for r in sim.episodes)
+    for g in groups:
+        res = [r for r in sim.episodes if r.config.name.split("-", 1)[0] == g]
+        recs = [r.recording for r in res]
+        quiet = [r.quiet for r in res if r.quiet is not None]
+        cap = f"{g}: torque PSD after the load, noise on and off"
+        figs.append((cap, figures.torque_psd(recs, quiet, out / f"{g}-psd.png", cap)))
+        cap = f"{g}: sliding variable s(t) with the ±φ band and the reaching time"
+        figs.append((cap, figures.sliding(recs, out / f"{g}-sliding.png", cap)))
+        cap = f"{g}: phase portraits (e, ė) with the sliding line ė = −K e (fig. 9)"
+        figs.append((cap, figures.phase_portrait(recs, out / f"{g}-phase.png", cap)))
+    return figs
+
+
+#: The paper's figures and ours that show the same quantity with the same axes and units.
+FIGURE_MAP = [
+    ("3", "joint positions, constant reference", "constant-positions.png (left column)"),
+    ("4", "joint torques, constant reference, load at 5 s", "constant-torques.png"),
+    ("5", "joint errors, constant reference", "constant-errors.png"),
+    ("6", "integral term τ0 vs G + τ_l", "constant-integral.png (−τ0)"),
+    ("7", "positions and velocities, sinusoid", "sinusoid-positions.png"),
+    ("8", "joint torques, sinusoid", "sinusoid-torques.png"),
+    ("9", "errors and phase-plane portraits, sinusoid", "sinusoid-errors.png, sinusoid-phase.png"),
+    ("10", "task-space positions and velocities", "circle-positions.png, rest-positions.png, "
+     "circle-path.png"),
+    ("11", "task-space torques", "circle-torques.png, rest-torques.png"),
+    ("12", "task-space errors", "circle-errors.png, rest-errors.png"),
+]  # fmt: skip
+
+
+def settling_table(sim) -> str:
+    rows = []
+    for r in sim.episodes:
+        m, p = r.metrics[0], r.recording.config.controller.params
+        lam = p.get("K") if "K" in p else (p["Kp"] / p["Kd"] if "Kd" in p else None)
+        if m.get("starts_on_reference"):
+            continue
+        cells = [r.config.name]
+        for b in SETTLING_BANDS:
+            cells.append(report._fmt(largest(m[f"settling_{round(b * 100)}pct_s"]), "s"))
+            cells.append(report._fmt(math.log(1 / b) / lam, "s") if lam else "—")
+        rows.append(cells)
+    header = ["episode"]
+    for b in SETTLING_BANDS:
+        header += [f"{b:.0%} settling", f"bound ln(1/{b:g})/K"]
+    return report.markdown_table(header, rows)
+
+
+def chattering_table(sim) -> str:
+    keys = ("tv", "rms_dtau", "psd_peak_hz", "hf_power", "s_zero_crossings_per_s")
+    header = ["episode", "TV (N·m/s)", "RMS Δτ (N·m)", "PSD peak (Hz)", "power > 50 Hz (N·m²)",
+              "s crossings (1/s)"]  # fmt: skip
+    rows = []
+    for r in sim.episodes:
+        for tag, m in (("noise on", r.metrics[0]), ("noise off", r.quiet_metrics)):
+            if m is None:
+                continue
+            c = m["chattering"]
+            rows.append([f"{r.config.name} ({tag})"] + [report._fmt(c[k]) for k in keys])
+    return report.markdown_table(header, rows)
 
 
 def report_markdown(
     title: str,
     run_info: dict,
     cfg: ExperimentConfig,
-    n_episodes: int,
-    claims: list[report.Claim],
-    rows: list[list[str]],
+    result,
+    summary: list[list[str]],
     notes: list[str] | None,
     figs: list[tuple[str, Path]],
 ) -> str:
+    rows: list[ClaimRow] = result.claims
+    ids = [c for c in ClaimId if any(r.id is c for r in rows)]
+    counts = {v: sum(r.verdict == v for r in rows) for v in ("holds", "fails", "marginal", "n/a")}
     md = [
         f"# {title}",
         "",
-        f"Run `{run_info['command']}` on {run_info['started']}, seed {cfg.seed}, "
-        f"{n_episodes} episodes of {cfg.duration:g} s at {1 / cfg.physics.control_period:g} Hz "
-        f"(physics: {cfg.physics.integrator}, h = {cfg.physics.timestep:g} s). "
-        f"Noise {'on' if cfg.noise.enabled else 'off'} (σ = {cfg.noise.sigma_q_deg}°, "
+        f"Run `{run_info['command']}` on {run_info['started']}: {len(result.recordings)} "
+        f"episodes of {cfg.duration:g} s at {1 / cfg.physics.control_period:g} Hz (physics: "
+        f"{cfg.physics.integrator}, h = {cfg.physics.timestep:g} s), each over {cfg.seeds} noise "
+        f"seeds {cfg.seed}…{cfg.seed + cfg.seeds - 1} (the same for every controller), with "
+        f"{'a noise-off twin' if cfg.noise_off_twins else 'no noise-off twin'} and "
+        f"{cfg.robustness_draws} Monte-Carlo robustness draws per controller. Noise "
+        f"{'on' if cfg.noise.enabled else 'off'} (σ = {cfg.noise.sigma_q_deg}°, "
         f"{cfg.noise.sigma_qd_deg}°/s); load "
         + (
             f"{list(cfg.load.torque)} N·m at t = {cfg.load.time:g} s."
@@ -59,41 +157,73 @@ def report_markdown(
         "",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
         "",
-        "## Claims of the paper",
+        "## Claims of the paper, over seeds",
         "",
-        "Thresholds and their reasons: see `puma_ismc/report.py` and the README.",
+        f"{counts['holds']} hold, {counts['fails']} fail, {counts['marginal']} marginal (the "
+        f"95 % interval straddles the threshold), {counts['n/a']} n/a. Each row: the mean over "
+        "the seeds, the 95 % interval of the mean (Student t; Wilson for the robustness success "
+        "rate), the threshold and the verdict. Thresholds and their arguments: "
+        "`puma_ismc/claims.py` and the README.",
         "",
-        report.claims_table(claims),
+        report.claims_table(rows),
         "",
-        "## Summary",
+        "### What each claim tests",
         "",
-        "Errors are true errors (not what the noisy controller saw): the largest |signed mean| "
-        "over the last second before the load and the last second of the episode.",
+        report.quotes_table(ids),
         "",
-        report.markdown_table(report.SUMMARY_HEADER, rows),
+        "## Settling: every band against the sliding surface's bound",
+        "",
+        "On s = ė + K e = 0 the error decays as e^(−K t), so settling into a band b of the step "
+        "takes at least ln(1/b)/K (PD plus gravity: K = Kp/Kd). The verdict uses 5 %: its bound "
+        "(0.60 s at K = 5 1/s) is the closest to the paper's 0.5 s of the usual bands but 10 % "
+        "(0.46 s), which would let a 10 % residual count as settled.",
+        "",
+        settling_table(result.sim),
+        "",
+        "## Chattering, with noise and without",
+        "",
+        "In the steady window after the load transient (load time + 1 s to the end): total "
+        "variation, RMS of Δτ, the torque PSD's peak and power above 50 Hz (Welch, joints "
+        "summed), zero crossings of s. The noise-off twin separates the chattering that the "
+        "sensor noise drives (it vanishes without noise) from the switching's own (it stays).",
+        "",
+        chattering_table(result.sim),
+        "",
+        "## Summary (first seed)",
+        "",
+        "Errors are true errors (not what the noisy controller saw): the steady error of the "
+        "last second before the load and of the episode (|mean|; RMS on moving references).",
+        "",
+        report.markdown_table(report.SUMMARY_HEADER, summary),
         "",
     ]
     if notes is not None:
         md += ["## What does not reproduce, and why", "", *notes, ""]
-    md += ["## Figures", ""]
+    md += [
+        "## The paper's figures and ours",
+        "",
+        report.markdown_table(["paper", "shows", "here"], [list(r) for r in FIGURE_MAP]),
+        "",
+        "## Figures",
+        "",
+    ]
     md += [f"### {caption}\n\n![{caption}]({p.name})\n" for caption, p in figs]
     return "\n".join(md)
 
 
-def print_summary(rows: list[list[str]], claims: list[report.Claim]) -> None:
+def print_summary(rows: list[list[str]], claims: list[ClaimRow]) -> None:
     print()
     print(report.text_table(report.SUMMARY_HEADER, rows))
-    held = sum(c.verdict == "holds" for c in claims)
-    failed = [c for c in claims if c.verdict == "fails"]
-    print(f"\nclaims: {held} hold, {len(failed)} fail, {len(claims) - held - len(failed)} n/a")
-    for c in failed:
-        print(f"  fails: {c.claim} — {c.episode} ({c.measured})")
+    header, body = report.claim_rows(claims)
+    print()
+    print(report.text_table(header, body))
+    counts = {v: sum(c.verdict == v for c in claims) for v in ("holds", "fails", "marginal")}
+    print(f"\nclaims: {counts['holds']} hold, {counts['fails']} fail, "
+          f"{counts['marginal']} marginal, {len(claims) - sum(counts.values())} n/a")  # fmt: skip
 
 
 def run_info(name: str, argv: list[str], args, cfg: ExperimentConfig) -> dict:
     """What run.json records: the command, the seed, the resolved config, the versions."""
-    from datetime import datetime
-
     return {
         "experiment": name,
         "command": " ".join([f"python -m experiments.{name}", *argv]),
@@ -101,6 +231,7 @@ def run_info(name: str, argv: list[str], args, cfg: ExperimentConfig) -> dict:
         "overrides": args.overrides,
         "added_controllers": args.controllers,
         "seed": cfg.seed,
+        "seeds": [cfg.seed + k for k in range(cfg.seeds)],
         "config": to_dict(cfg),
         "versions": versions(),
         "started": datetime.now().isoformat(timespec="seconds"),

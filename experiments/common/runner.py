@@ -1,5 +1,9 @@
-"""Run one of the paper's experiments: validate everything, run every episode, write the run
-folder (arrays, metrics, claims report, figures, MCAP logs, replay), then serve the replay."""
+"""Run one of the paper's experiments: validate everything, simulate every episode over its
+seeds (with noise-off twins and robustness draws), judge the claims, write the run folder
+(arrays, metrics, claims report, figures, MCAP logs, replay), then serve the replay.
+
+The terminal shows progress, the summary, the claims table and the time of each phase.
+"""
 
 from __future__ import annotations
 
@@ -7,20 +11,41 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 from experiments.common import outputs
 from experiments.common.cli import make_out, parser
 from experiments.common.notes import RunResult
+from experiments.common.simulation import claim_rows, simulate
 from puma_ismc import live, replay, report
 from puma_ismc.config import ConfigError, load_experiment, to_toml
 from puma_ismc.disturbances import ModelVariation, build_plant
-from puma_ismc.episode import EpisodeAborted, Recording, run_episode, validate
+from puma_ismc.episode import EpisodeAborted, Recording, validate
 from puma_ismc.logs import write_mcap
-from puma_ismc.metrics import compute
 
 #: The episode a run's replay shows by default: the paper's controller.
 HEADLINE = "ismc/sat"
+
+
+class Phases:
+    """Wall time of each phase of a run (s), printed as one line at the end."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self.t0 = time.perf_counter()
+
+    @contextmanager
+    def __call__(self, name: str):
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.times[name] = self.times.get(name, 0.0) + time.perf_counter() - t
+
+    def line(self) -> str:
+        parts = [f"{k} {v:.2f} s" for k, v in self.times.items()]
+        return f"phases: {', '.join(parts)}, total {time.perf_counter() - self.t0:.2f} s"
 
 
 def run_experiment(
@@ -36,8 +61,12 @@ def run_experiment(
     args = ap.parse_args(argv)
     if args.port is not None and not 0 <= args.port <= 65535:
         ap.error(f"--port must be in [0, 65535], got {args.port}")
+    phases = Phases()
     try:
-        cfg = load_experiment(args.config, args.overrides)
+        overrides = list(args.overrides)
+        if args.seeds is not None:
+            overrides.append(f"seeds={args.seeds}")
+        cfg = load_experiment(args.config, overrides)
         if args.controllers:
             cfg = dataclasses.replace(cfg, controllers=(*cfg.controllers, *args.controllers))
         episodes = cfg.episodes()
@@ -51,62 +80,76 @@ def run_experiment(
     (out / "config.toml").write_text(config_text)
     info = outputs.run_info(name, argv, args, cfg)
     outputs.write_json(out / "run.json", info)
-
     plant = build_plant(ModelVariation(cfg.variation.payload_mass, cfg.variation.mass_scale))
-    recs: list[Recording] = []
-    entries: dict[str, dict] = {}
-    t_all = time.perf_counter()
-    for i, ep in enumerate(episodes, start=1):
-        t0 = time.perf_counter()
+
+    n_runs = len(episodes) * (cfg.seeds + int(cfg.noise_off_twins and cfg.noise.enabled))
+    print(f"{len(episodes)} episodes × {cfg.seeds} seeds"
+          f"{' + noise-off twins' if cfg.noise_off_twins and cfg.noise.enabled else ''} = "
+          f"{n_runs} runs, + {cfg.robustness_draws} robustness draws per controller")  # fmt: skip
+
+    def progress(done: int, total: int, what: str) -> None:
+        print(f"[{done}/{total}] {what} ({time.perf_counter() - phases.t0:.1f} s)", flush=True)
+
+    with phases("simulation"):
         try:
-            rec = run_episode(ep, plant)
+            sim = simulate(cfg, episodes, progress)
         except EpisodeAborted as exc:  # finalize what ran, then stop
-            part = exc.recording
-            part.save_npz(out / f"{part.name}.npz")
-            if not args.no_mcap:
-                write_mcap(part, out / f"{part.name}.mcap", model=plant, config_text=config_text)
-            print(f"\n{part.name}: {part.message}; its {len(part.t)} steps are in {out}")
-            raise SystemExit(130 if part.status == "interrupted" else 1) from exc
-        rec.save_npz(out / f"{rec.name}.npz")
-        entries[rec.name] = outputs.episode_entry(rec, compute(rec))
-        recs.append(rec)
-        note = f": {rec.message}" if rec.message else ""
-        print(f"[{i}/{len(episodes)}] {rec.name}: {rec.status} "
-              f"({time.perf_counter() - t0:.2f} s){note}")  # fmt: skip
-    outputs.write_json(out / "metrics.json", entries)
+            for part in exc.recordings:
+                if "~" in part.name:
+                    continue
+                part.save_npz(out / f"{part.name}.npz")
+                if not args.no_mcap:
+                    write_mcap(
+                        part, out / f"{part.name}.mcap", model=plant, config_text=config_text
+                    )
+                print(f"\n{part.name}: {part.message}; its {len(part.t)} steps are in {out}")
+            kind = exc.recordings[0].status if exc.recordings else "error"
+            raise SystemExit(130 if kind == "interrupted" else 1) from exc
 
-    metrics = {k: v["metrics"] for k, v in entries.items()}
-    claims = [c for r in recs for c in report.claims_for(r, metrics[r.name])]
-    result = RunResult(out, cfg, recs, metrics, claims)
+    with phases("analysis"):
+        recs = [r.recording for r in sim.episodes]
+        for r in recs:
+            r.save_npz(out / f"{r.name}.npz")
+        rows = claim_rows(sim)
+        entries = {r.config.name: outputs.episode_entry(r) for r in sim.episodes}
+        metrics = {k: v["metrics"] for k, v in entries.items()}
+        outputs.write_json(
+            out / "metrics.json",
+            {"seeds": [cfg.seed + k for k in range(cfg.seeds)],
+             "claims": [c.as_json() for c in rows], "episodes": entries},
+        )  # fmt: skip
+        result = RunResult(out, cfg, recs, metrics, rows, sim)
 
-    figs: list[tuple[str, Path]] = []
-    for ref in cfg.references:
-        group = [r for r in recs if r.config.reference.kind == ref]
-        figs += figure_sets(ref, group, out)
-    rows = report.summary_rows(recs, metrics)
+    with phases("figures"):
+        figs: list[tuple[str, Path]] = []
+        for prefix in dict.fromkeys(r.name.split("-", 1)[0] for r in recs):
+            grp = [r for r in recs if r.name.split("-", 1)[0] == prefix]
+            figs += figure_sets(prefix, grp, out)
+        figs += outputs.chattering_figures(sim, out)
+    summary = report.summary_rows(recs, metrics)
     md = outputs.report_markdown(
-        title, info, cfg, len(episodes), claims, rows, notes(result) if notes else None, figs
+        title, info, cfg, result, summary, notes(result) if notes else None, figs
     )
     (out / "report.md").write_text(md)
-    outputs.print_summary(rows, claims)
-    print(f"\nwrote {out} ({time.perf_counter() - t_all:.1f} s): report.md, metrics.json, "
-          f"{len(figs)} figures, {len(recs)} .npz")  # fmt: skip
+    outputs.print_summary(summary, rows)
+    print(f"\nwrote {out}: report.md, metrics.json, {len(figs)} figures, {len(recs)} .npz")
 
     head = headline(recs)
     scene = None
     if not args.no_mcap:
-        t0 = time.perf_counter()
-        mcaps = [
-            write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text)
-            for r in recs
-        ]
-        scene = replay.build_replay(head, model=plant)
-        html = replay.write_html(scene, out / "replay.html")
-        print(f"MCAP logs ({time.perf_counter() - t0:.1f} s; open in Foxglove with "
-              f"the layout assets/foxglove_layout.json):")  # fmt: skip
+        with phases("mcap"):
+            mcaps = [
+                write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text)
+                for r in recs
+            ]
+        with phases("html"):
+            scene = replay.build_replay(head, model=plant)
+            html = replay.write_html(scene, out / "replay.html")
+        print("MCAP logs (open in Foxglove with the layout assets/foxglove_layout.json):")
         for p in mcaps:
             print(f"  {p}")
         print(f"replay of {head.name}: {html}")
+    print(phases.line())
     if args.live:
         live.stream_live(head, model=plant, wait_for_subscriber=60.0, hold=args.no_serve)
     if not args.no_serve:
@@ -117,6 +160,6 @@ def run_experiment(
 def headline(recs: list[Recording]) -> Recording:
     """The episode a run's replay shows: the paper's controller (ISMC with sat), else the first."""
     for r in recs:
-        if r.config.controller.name == HEADLINE:
+        if r.config.controller.name == HEADLINE and not r.config.controller.label:
             return r
     return recs[0]

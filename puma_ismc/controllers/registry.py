@@ -16,6 +16,7 @@ import dataclasses
 import importlib
 import importlib.util
 import inspect
+import os
 import re
 import sys
 import typing
@@ -54,16 +55,19 @@ def param(
     unit: str,
     doc: str,
     *,
-    gain: bool = True,
+    gain: bool | None = None,
     task_default: Any = None,
     **bounds: float,
 ) -> Any:
     """A controller parameter: a dataclass field with its unit, meaning and bounds.
 
-    ``gain=True`` (numbers only) lets a batch give each episode its own value, as a (B, 1) array;
+    ``gain`` (default: True for a number) lets a batch give each episode its own value, as a
+    (B, 1) array;
     ``task_default`` is the default in task space (e.g. the paper's ×10 gains); ``bounds`` are
     ``min``, ``gt`` or ``max`` as in :mod:`puma_ismc.config`.
     """
+    if gain is None:
+        gain = isinstance(default, int | float) and not isinstance(default, bool)
     meta = {"unit": unit, "doc": doc, "gain": gain, **bounds}
     if task_default is not None:
         meta["task_default"] = task_default
@@ -249,7 +253,13 @@ def _import_object(path: str) -> Any:
         file = Path(module_part).expanduser()
         if not file.is_file():
             raise PluginError(f"controller {path!r}: file not found: {file}")
-        mod_name = f"puma_ismc_plugin_{re.sub(r'[^0-9a-zA-Z_]', '_', file.stem)}"
+        # one module per file and version of it: two files named alike stay apart, an edited
+        # file is imported anew
+        stamp = f"{file.resolve()}:{file.stat().st_mtime_ns}"
+        mod_name = (
+            f"puma_ismc_plugin_{re.sub(r'[^0-9a-zA-Z_]', '_', file.stem)}_"
+            f"{zlib.crc32(stamp.encode()):08x}"
+        )
         if mod_name not in sys.modules:
             spec = importlib.util.spec_from_file_location(mod_name, file)
             module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
@@ -263,6 +273,8 @@ def _import_object(path: str) -> Any:
                 ) from exc
         module = sys.modules[mod_name]
     else:
+        if os.getcwd() not in sys.path and "" not in sys.path:
+            sys.path.append(os.getcwd())  # as `python -m` does; a console script does not
         try:
             module = importlib.import_module(module_part)
         except ImportError as exc:
@@ -280,36 +292,51 @@ def _import_object(path: str) -> Any:
         ) from None
 
 
-@cache
+def _has_call(cls: type) -> bool:
+    """Whether instances of ``cls`` are callable: a ``__call__`` of its own (every class has
+    ``type.__call__``, which builds instances)."""
+    return any("__call__" in vars(k) for k in cls.__mro__ if k is not object)
+
+
 def resolve(name: str) -> ControllerSpec:
     """The :class:`ControllerSpec` of a controller name; raises :class:`PluginError` (a
-    :class:`ConfigError`) naming the bad part. A user's module is imported once."""
+    :class:`ConfigError`) naming the bad part. Registered names are resolved once; an import
+    path each time (the module itself is imported once, a file again when it changed)."""
     if not isinstance(name, str) or not name:
         raise ConfigError(f"controller name {name!r}: must be a non-empty string")
+    return _resolve_registered(name) if ":" not in name else _resolve_path(name)
+
+
+@cache
+def _resolve_registered(name: str) -> ControllerSpec:
     reg = registered()
-    if ":" not in name:
-        base, _, variant = name.partition("/")
-        if base not in reg:
+    base, _, variant = name.partition("/")
+    if base not in reg:
+        raise PluginError(
+            f"controller {name!r} is unknown; registered: {', '.join(sorted(reg))} "
+            "(see python -m puma_ismc.controllers), or give an import path module:Class"
+        )
+    e = reg[base]
+    if variant:
+        if variant not in e.variants:
             raise PluginError(
-                f"controller {name!r} is unknown; registered: {', '.join(sorted(reg))} "
-                "(see python -m puma_ismc.controllers), or give an import path module:Class"
+                f"controller {name!r}: {base} has no variant {variant!r}; variants: "
+                f"{', '.join(sorted(e.variants)) or 'none'}"
             )
-        e = reg[base]
-        if variant:
-            if variant not in e.variants:
-                raise PluginError(
-                    f"controller {name!r}: {base} has no variant {variant!r}; variants: "
-                    f"{', '.join(sorted(e.variants)) or 'none'}"
-                )
-            v = e.variants[variant]
-            return ControllerSpec(
-                name, e.cls, v.label, v.style, e.role, f"{base}_{variant}", e, dict(v.params)
-            )
-        return ControllerSpec(name, e.cls, e.label, e.style, e.role, base, e)
+        v = e.variants[variant]
+        return ControllerSpec(
+            name, e.cls, v.label, v.style, e.role, f"{base}_{variant}", e, dict(v.params)
+        )
+    return ControllerSpec(name, e.cls, e.label, e.style, e.role, base, e)
+
+
+def _resolve_path(name: str) -> ControllerSpec:
     obj = _import_object(name)
     if not inspect.isclass(obj) and not callable(obj):
         raise PluginError(f"controller {name!r}: {obj!r} is not a class or factory")
-    missing = [m for m in ("reset", "__call__") if not callable(getattr(obj, m, None))]
+    missing = [m for m in ("reset",) if not callable(getattr(obj, m, None))]
+    if inspect.isclass(obj) and not _has_call(obj):
+        missing.append("__call__")
     if inspect.isclass(obj) and missing:
         raise PluginError(
             f"controller {name!r}: class {obj.__name__} has no {' or '.join(missing)}; a "

@@ -16,7 +16,7 @@ import numpy as np
 from puma_ismc import paper_model as pm
 from puma_ismc import references as refs
 from puma_ismc.config import EpisodeConfig
-from puma_ismc.controllers import ControllerSpec, resolve
+from puma_ismc.controllers import ControlContext, ControllerSpec, resolve
 from puma_ismc.disturbances import StepLoad
 from puma_ismc.exceptions import ConfigError
 from puma_ismc.sensors import GaussianNoise
@@ -42,6 +42,11 @@ def controller_spec(cfg: EpisodeConfig) -> tuple[ControllerSpec, dict]:
     return spec, spec.params(cfg.space, cfg.controller.params, "controller.params")
 
 
+def context(cfg: EpisodeConfig) -> ControlContext:
+    """What ``bind(ctx)`` tells a controller: space, control period (s), torque limits (N·m)."""
+    return ControlContext(cfg.space, cfg.physics.control_period, pm.TORQUE_LIMITS_ARM.copy())
+
+
 def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
     """Checks that need more than one key, and the controller with its parameters; raise
     :class:`ConfigError` before any work."""
@@ -51,8 +56,9 @@ def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
             f"reference.kind = {cfg.reference.kind!r} is a {ref_space}-space reference but "
             f"space = {cfg.space!r}; use circle with space='task', constant/sinusoid with 'joint'"
         )
-    if check_controller:
-        controller_spec(cfg)
+    if check_controller:  # resolve, validate the parameters and build one: fail before any work
+        spec, params = controller_spec(cfg)
+        spec.build(params, context(cfg))
     p = cfg.physics
     ratio = p.control_period / p.timestep
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -89,13 +89,15 @@ class EpisodeAborted(Exception):
     """
 
     def __init__(self, recordings: list[Recording]):
-        super().__init__(recordings[0].message if recordings else "aborted")
+        bad = [r for r in recordings if r.status in ("error", "interrupted")]
+        super().__init__(bad[0].message if bad else "aborted")
         self.recordings = recordings
 
     @property
     def recording(self) -> Recording:
-        """The first (for a single episode: the only) recording."""
-        return self.recordings[0]
+        """The recording that was cut (for a single episode: the only one)."""
+        bad = [r for r in self.recordings if r.status in ("error", "interrupted")]
+        return bad[0] if bad else self.recordings[0]
 
 
 def errors(cfg: EpisodeConfig, q: np.ndarray, qd: np.ndarray, plan: Plan, sl: slice):
@@ -157,7 +159,7 @@ def finish(
         "config": to_dict(cfg),
         "controller": {
             "name": cfg.controller.name,
-            "label": spec.label,
+            "label": cfg.controller.label or spec.label,
             "role": spec.role,
             "params": to_dict(plan.params),
             "signals": sorted(signals),

@@ -18,13 +18,11 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 
-from puma_ismc import paper_model as pm
 from puma_ismc.config import ControllerConfig, EpisodeConfig
-from puma_ismc.controllers import ControlContext
 from puma_ismc.controllers.registry import ControllerSpec, instance_spec
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode.loop import run_loop
-from puma_ismc.episode.plan import Plan, plan_episode
+from puma_ismc.episode.plan import Plan, context, plan_episode
 from puma_ismc.episode.plant import prepare_plant, state_slices
 from puma_ismc.episode.recording import EpisodeAborted, Recording, finish
 from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper
@@ -40,8 +38,7 @@ class BatchModeWarning(UserWarning):
 def make_controller(cfg: EpisodeConfig, plan: Plan, gains: dict | None = None) -> Any:
     """The controller of ``plan``, bound to the episode (space, control period, limits);
     ``gains`` (optional) replaces some parameters, e.g. with (B, 1) arrays for a batch."""
-    ctx = ControlContext(cfg.space, cfg.physics.control_period, pm.TORQUE_LIMITS_ARM.copy())
-    return plan.controller.build({**plan.params, **(gains or {})}, ctx)
+    return plan.controller.build({**plan.params, **(gains or {})}, context(cfg))
 
 
 class PerEpisode:
@@ -194,6 +191,9 @@ def run_episode(
     if controller is not None:
         spec = instance_spec(controller)
         cfg = dataclasses.replace(cfg, controller=ControllerConfig(spec.name, {}))
+        bind = getattr(controller, "bind", None)
+        if callable(bind):  # the same facts a controller built by name gets
+            bind(context(cfg))
     plan = plan_episode(cfg, spec=spec)
     models = _plants([cfg], model)
     return _run_group(
