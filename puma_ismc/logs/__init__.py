@@ -6,23 +6,28 @@ messages in log-time order; :func:`write_mcap` (``writer``) writes them to a fil
 (``reader``) reads a file back into arrays. Every ``log_time`` is the *simulated* time in ns from
 the episode start. Channels (``schemas``; one row = one control step):
 
-=================  ==========================  ================================================
-topic              schema                      content
-=================  ==========================  ================================================
-``/joint_states``  ``foxglove.JointStates``    q (rad), q̇ (rad/s), applied τ (N·m); every row
-``/tf``            ``foxglove.FrameTransforms`` world → every body (flat tree), ≤ 100 Hz
-``/scene``         ``foxglove.SceneUpdate``    visual geoms locked to body frames, reference and
-                                               actual wrist paths (frame ``world``); once at t=0
-``/control``       JSON ``puma_ismc.Control``  t (s), e, s, tau_cmd, tau, tau0, load, saturated
-``/reference``     JSON ``puma_ismc.Reference`` q_ref (rad), qd_ref (rad/s)
-``/task``          JSON ``puma_ismc.Task``     x, x_ref: wrist centre, m, eq. 25 (base) frame
-``/measured``      JSON ``puma_ismc.Measured`` q_meas, qd_meas: what the controller saw
-``/events``        ``foxglove.Log``            load steps, saturation start/end, divergence
-=================  ==========================  ================================================
+======================  ==============================  ========================================
+topic                   schema                          content
+======================  ==============================  ========================================
+``/robot_description``  JSON ``std_msgs/String``        the plant's URDF (``data``); once at t=0
+``/control``            protobuf ``puma_ismc.Control``  every numeric field of the step (t, q,
+                        (or JSON)                       q̇, measurements, references, e, ė,
+                                                        τ_cmd, τ, τ_l, x, x_ref, saturated) and
+                                                        the controller's ``signals``; every row
+``/joint_states``       ``foxglove.JointStates``        q (rad), q̇ (rad/s), τ (N·m), URDF joint
+                                                        names; ≤ 100 Hz
+``/tf``                 ``foxglove.FrameTransforms``    the kinematic tree: world → base, one
+                                                        parent → child per URDF joint; ≤ 100 Hz
+``/scene``              ``foxglove.SceneUpdate``        visual geoms locked to body frames,
+                                                        reference and actual wrist paths; t=0
+``/events``             ``foxglove.Log``                load steps, saturation, divergence
+======================  ==============================  ========================================
 
-Foxglove plots them as ``/control.e[0]``, ``/joint_states.joints[1].position`` and so on, with
-the layout of ``layout``. JSON numbers are written with Python's ``repr``, which round-trips
-float64 exactly; a non-finite value (a diverged episode) is written as ``null``, read as NaN.
+The schema of ``/control`` is ``control.proto`` with one field per controller signal added to
+its ``Signals`` message (:mod:`~puma_ismc.logs.protobuf`). Foxglove plots ``/control.e[0]``,
+``/control.signals.tau0[0]`` and so on, with the layout of ``layout``. Protobuf doubles and the
+JSON encoding (``repr`` floats; a non-finite value as ``null``, read as NaN) both round-trip
+float64 exactly. ``write_mcap(fmt="ros2")`` writes a ROS 2 bag instead (:mod:`.ros2`).
 """
 
 from puma_ismc.exceptions import LogError
@@ -30,6 +35,7 @@ from puma_ismc.logs.events import Event, episode_events
 from puma_ismc.logs.foxglove_scene import foxglove_primitives, scene_update
 from puma_ismc.logs.layout import LAYOUT_PATH, foxglove_layout, layout_json, write_layout
 from puma_ismc.logs.messages import iter_messages, json_fields, signal_fields
+from puma_ismc.logs.protobuf import control_schema
 from puma_ismc.logs.reader import LoggedEpisode, TfTrack, read_episode
 from puma_ismc.logs.schemas import (
     FORMAT_VERSION,
@@ -38,6 +44,7 @@ from puma_ismc.logs.schemas import (
     META_EPISODE,
     META_ERROR,
     META_VERSIONS,
+    ENCODINGS,
     ROW_TOPICS,
     TF_RATE_HZ,
     TOPICS,
@@ -45,9 +52,11 @@ from puma_ismc.logs.schemas import (
     Payload,
     make_channels,
 )
-from puma_ismc.logs.writer import write_mcap
+from puma_ismc.logs.writer import FORMATS, write_mcap
 
 __all__ = [
+    "ENCODINGS",
+    "FORMATS",
     "FORMAT_VERSION",
     "JSON_SCHEMAS",
     "LAYOUT_PATH",
@@ -64,6 +73,7 @@ __all__ = [
     "LoggedEpisode",
     "Payload",
     "TfTrack",
+    "control_schema",
     "episode_events",
     "foxglove_layout",
     "foxglove_primitives",

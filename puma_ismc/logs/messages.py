@@ -1,36 +1,32 @@
 """The messages of an episode, in log-time order, for the MCAP file and the live stream alike.
 
 :func:`iter_messages` turns a :class:`~puma_ismc.episode.Recording` into (topic, payload,
-log_time ns) tuples: ``/scene`` once at t = 0, then per control step ``/joint_states``, the JSON
-rows (:func:`json_fields`), ``/tf`` at ≤ 100 Hz and the ``/events`` of that step.
+log_time ns) tuples: ``/robot_description`` (the URDF) and ``/scene`` once at t = 0, then per
+control step ``/control`` (every numeric field, protobuf or JSON), ``/joint_states`` and the
+``/tf`` tree at ≤ 100 Hz, and the ``/events`` of that step. :class:`EpisodeRows` encodes rows
+of arrays (all of them for a file, one at a time for the live stream).
 """
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 
 import mujoco
 import numpy as np
-from foxglove.messages import (
-    FrameTransform,
-    FrameTransforms,
-    JointState,
-    JointStates,
-    Log,
-    LogLevel,
-    Quaternion,
-    Vector3,
-)
+from foxglove.messages import Log, LogLevel
 
+from puma_ismc import urdf
 from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
+from puma_ismc.logs import protobuf
 from puma_ismc.logs.events import Event, episode_events
 from puma_ismc.logs.foxglove_scene import scene_update
 from puma_ismc.logs.json_rows import JsonRows
 from puma_ismc.logs.schemas import (
-    JSON_FIELDS,
+    CONTROL_FIELDS,
     LOGGER_NAME,
-    SIGNALS_TOPIC,
+    SIGNALS_FIELD,
     TF_RATE_HZ,
     LogMessage,
     timestamp,
@@ -41,23 +37,71 @@ Fields = list[tuple[str, np.ndarray]]  # (field name, one row per control step),
 
 
 def signal_fields(rec: Recording) -> Fields:
-    """The fields of ``/signals``: t and the controller's signals, each flattened to (n, k);
-    empty for a controller without signals. The one controller-dependent part of a log;
-    :func:`puma_ismc.logs.reader.read_signals` reads them back."""
+    """The controller's signals as (protobuf field name, (n, k) array), in the recording's
+    order; empty for a controller without signals. The field names are
+    :func:`~puma_ismc.logs.protobuf.signal_field_names` of the signal names."""
     if not rec.signals:
         return []
     n = len(rec.arrays["t"])
-    return [("t", rec.arrays["t"])] + [
-        (k, np.asarray(v, float).reshape(n, -1)) for k, v in rec.signals.items()
+    names = protobuf.signal_field_names(list(rec.signals))
+    return [
+        (f, np.asarray(v, float).reshape(n, -1))
+        for f, v in zip(names, rec.signals.values(), strict=True)
     ]
 
 
 def json_fields(rec: Recording) -> dict[str, Fields]:
-    """(field name, array) of every JSON channel (topic → fields, in message order)."""
-    out = {topic: [(k, rec.arrays[k]) for k in names] for topic, names in JSON_FIELDS.items()}
-    if rec.signals:
-        out[SIGNALS_TOPIC] = signal_fields(rec)
-    return out
+    """(field name, array) of ``/control`` (topic → fields, in message order; the signals,
+    if any, under ``signals`` in :func:`signal_fields`)."""
+    return {"/control": [(k, rec.arrays[k]) for k in CONTROL_FIELDS]}
+
+
+def robot_description(m: mujoco.MjModel) -> bytes:
+    """The ``/robot_description`` message: ``{"data": <URDF>}`` (JSON, ``std_msgs/String``)."""
+    return json.dumps({"data": urdf.urdf_xml(m)}).encode()
+
+
+def control_payloads(
+    arrays: dict[str, np.ndarray], signals: Fields, encoding: str = "protobuf"
+) -> list[bytes]:
+    """``/control`` messages of every row of ``arrays``, protobuf or JSON."""
+    if encoding == "protobuf":
+        return protobuf.control_rows(arrays, dict(signals))
+    main = JsonRows([(k, arrays[k]) for k in CONTROL_FIELDS])
+    n = len(arrays["t"])
+    if not signals:
+        return [main.encode(k) for k in range(n)]
+    sig = JsonRows(list(signals))
+    key = f',"{SIGNALS_FIELD}":'.encode()
+    return [main.encode(k)[:-1] + key + sig.encode(k) + b"}" for k in range(n)]
+
+
+class TreeTf:
+    """The ``/tf`` tree and ``/joint_states`` of a plant: one parent → child transform per URDF
+    joint (world → base fixed), child = MuJoCo body; joint names those of the URDF."""
+
+    def __init__(self, m: mujoco.MjModel):
+        self.m = m
+        self.children = geometry.body_names(m)
+        self.parents = geometry.body_parents(m)
+        self.joints = [m.joint(j).name for j in range(m.njnt)]
+
+    def poses(self, arrays: dict[str, np.ndarray], rows: Sequence[int], spec: int | None):
+        """World poses of the bodies at ``rows`` (from ``state`` when there, else ``q``)."""
+        if "state" in arrays:
+            return geometry.body_poses(m=self.m, states=arrays["state"], spec=spec, rows=rows)
+        qpos = int(mujoco.mjtState.mjSTATE_QPOS)
+        return geometry.body_poses(self.m, arrays["q"], qpos, rows)
+
+    def tf(self, times_ns: Sequence[int], world_pos, world_quat) -> list[bytes]:
+        rel_pos, rel_quat = geometry.relative_poses(self.m, world_pos, world_quat)
+        return protobuf.frame_transforms(times_ns, self.parents, self.children, rel_pos, rel_quat)
+
+    def joint_states(self, times_ns: Sequence[int], arrays: dict, rows) -> list[bytes]:
+        r = np.asarray(rows, int)
+        return protobuf.joint_states(
+            times_ns, self.joints, arrays["q"][r], arrays["qd"][r], arrays["tau"][r]
+        )
 
 
 def _tf_every(dt: float, rate: float) -> int:
@@ -65,14 +109,19 @@ def _tf_every(dt: float, rate: float) -> int:
 
 
 def iter_messages(
-    rec: Recording, model: mujoco.MjModel | None = None, *, tf_rate: float = TF_RATE_HZ
+    rec: Recording,
+    model: mujoco.MjModel | None = None,
+    *,
+    tf_rate: float = TF_RATE_HZ,
+    encoding: str = "protobuf",
 ) -> Iterator[LogMessage]:
     """The episode as (topic, payload, log_time) in log-time order; shared by file and live.
 
     ``model`` is the plant the episode ran on (default: rebuilt from ``rec.config``, variations
-    included). Body poses (world frame) come from the recorded MuJoCo states (``mj_setState`` +
-    ``mj_kinematics``, exact), or from ``q`` when the recording has no ``state`` array.
-    ``/tf`` is sent on every ``ceil(1 / (tf_rate · dt))``-th row, so at most ``tf_rate`` Hz.
+    included). The ``/tf`` tree comes from the recorded MuJoCo states (``mj_setState`` +
+    ``mj_kinematics``), or from ``q`` when the recording has no ``state`` array. ``/tf`` and
+    ``/joint_states`` are sent on every ``ceil(1 / (tf_rate · dt))``-th row, so at most
+    ``tf_rate`` Hz; ``/control`` on every row.
     """
     m = model if model is not None else prepare_plant(rec.config)
     A = rec.arrays
@@ -81,65 +130,31 @@ def iter_messages(
     ns = np.rint(t * 1e9).astype(np.int64).tolist()
     dt = float(t[1] - t[0]) if n > 1 else rec.config.physics.control_period
     every = _tf_every(dt, tf_rate)
-    tf_rows = range(0, n, every)
-    if "state" in A:
-        spec = int(rec.meta.get("state_spec", STATE_SPEC))
-        poses = geometry.body_poses(m, A["state"], spec, tf_rows)
-    else:
-        poses = geometry.body_poses(m, A["q"], int(mujoco.mjtState.mjSTATE_QPOS), tf_rows)
-    frames = geometry.body_names(m)
-    joints = [m.joint(j).name for j in range(m.njnt)]
-    encoders = {topic: JsonRows(fields) for topic, fields in json_fields(rec).items()}
+    tf_rows = list(range(0, n, every))
+    tree = TreeTf(m)
+    pos, quat = tree.poses(A, tf_rows, int(rec.meta.get("state_spec", STATE_SPEC)))
+    tf_ns = [ns[k] for k in tf_rows]
+    tfs = tree.tf(tf_ns, pos, quat)
+    jss = tree.joint_states(tf_ns, A, tf_rows)
+    control = control_payloads(A, signal_fields(rec), encoding)
     events: dict[int, list[Event]] = {}
     for k, ev in episode_events(rec):
         events.setdefault(k, []).append(ev)
-    js_rows = list(zip(A["q"].tolist(), A["qd"].tolist(), A["tau"].tolist(), strict=True))
-    tf_pos = poses[0].tolist()
-    tf_quat = poses[1].tolist()
-    control, reference, task, measured = (encoders[k].encode for k in JSON_FIELDS)
-    signals = encoders[SIGNALS_TOPIC].encode if SIGNALS_TOPIC in encoders else None
     levels = {"Info": LogLevel.Info, "Warning": LogLevel.Warning, "Error": LogLevel.Error}
 
-    yield "/scene", scene_update(m, rec, ns[0] if n else 0), ns[0] if n else 0
+    t0 = ns[0] if n else 0
+    yield "/robot_description", robot_description(m), t0
+    yield "/scene", scene_update(m, rec, t0), t0
     for k in range(n):
         t_ns = ns[k]
-        ts = timestamp(t_ns)
-        q, qd, tau = js_rows[k]
-        yield (
-            "/joint_states",
-            JointStates(
-                timestamp=ts,
-                joints=[
-                    JointState(name=nm, position=a, velocity=b, effort=c)
-                    for nm, a, b, c in zip(joints, q, qd, tau, strict=False)
-                ],
-            ),
-            t_ns,
-        )
-        yield "/control", control(k), t_ns
-        yield "/reference", reference(k), t_ns
-        yield "/task", task(k), t_ns
-        yield "/measured", measured(k), t_ns
-        if signals is not None:
-            yield SIGNALS_TOPIC, signals(k), t_ns
+        yield "/control", control[k], t_ns
         if k % every == 0:
             i = k // every
-            yield (
-                "/tf",
-                FrameTransforms(
-                    transforms=[
-                        FrameTransform(
-                            timestamp=ts,
-                            parent_frame_id="world",
-                            child_frame_id=f,
-                            translation=Vector3(x=p[0], y=p[1], z=p[2]),
-                            rotation=Quaternion(x=r[1], y=r[2], z=r[3], w=r[0]),
-                        )
-                        for f, p, r in zip(frames, tf_pos[i], tf_quat[i], strict=True)
-                    ]
-                ),
-                t_ns,
-            )
+            yield "/joint_states", jss[i], t_ns
+            yield "/tf", tfs[i], t_ns
         for ev in events.get(k, ()):
-            msg = Log(timestamp=ts, level=levels[ev.level], message=ev.message, name=LOGGER_NAME)
+            msg = Log(
+                timestamp=timestamp(t_ns), level=levels[ev.level], message=ev.message,
+                name=LOGGER_NAME,
+            )  # fmt: skip
             yield "/events", msg, t_ns

@@ -22,25 +22,28 @@ from puma_ismc.episode import ArraysByName
 from puma_ismc.exceptions import LogError
 from puma_ismc.logs.events import Event
 from puma_ismc.logs.schemas import (
-    JSON_FIELDS,
+    CONTROL_FIELDS,
     META_EPISODE,
     META_ERROR,
     META_VERSIONS,
     ROW_TOPICS,
-    SIGNALS_TOPIC,
+    SIGNALS_FIELD,
     TOPICS,
 )
+from puma_ismc.viewers import geometry
 
 
 @dataclass
 class TfTrack:
-    """Body poses from ``/tf``: ``times`` (n,) s; ``positions`` (n, nframes, 3) m and
-    ``quaternions`` (n, nframes, 4) (w, x, y, z), world frame, in the order of ``frames``."""
+    """Body poses from the ``/tf`` tree: ``times`` (n,) s; ``positions`` (n, nframes, 3) m and
+    ``quaternions`` (n, nframes, 4) (w, x, y, z) in the **world** frame (the tree composed), in
+    the order of ``frames``; ``parents`` names each frame's parent in the tree."""
 
     times: np.ndarray
     frames: tuple[str, ...]
     positions: np.ndarray
     quaternions: np.ndarray
+    parents: tuple[str, ...] = ()
 
 
 @dataclass
@@ -226,21 +229,48 @@ def _float_array(rows: list, width: int | None = None) -> np.ndarray:
     return a
 
 
-def _json_column(name: str, col: list, n: int, nj: int) -> np.ndarray:
-    """One JSON field of ``n`` rows as an array: ``t`` (n,) s, ``saturated`` (n, nj) bool,
-    any other (n, nj) float64."""
+def _column(name: str, col: list, n: int, nj: int) -> np.ndarray:
+    """One ``/control`` field of ``n`` rows as an array: ``t`` (n,) s, ``saturated`` (n, nj)
+    bool, any other (n, k) float64."""
     if name == "saturated":
         return np.array(col, dtype=bool).reshape(n, -1) if n else np.zeros((0, nj), bool)
     if name == "t":
         return _float_array(col)
-    return _float_array(col, nj)
+    return _float_array(col, nj).reshape(n, -1) if n else _float_array(col, nj)
 
 
-def read_signals(msgs: list[dict], n: int) -> dict[str, np.ndarray]:
-    """The controller's signals from ``n`` ``/signals`` messages (see
-    :func:`puma_ismc.logs.messages.signal_fields`): name → (n, k) float array."""
-    names = [k for k in (msgs[0] if msgs else {}) if k != "t"]
-    return {k: _float_array([msg[k] for msg in msgs[:n]]).reshape(n, -1) for k in names}
+def _get(msg: Any, name: str) -> Any:
+    if isinstance(msg, dict):
+        return msg[name]
+    v = getattr(msg, name)
+    return v if name == "t" else list(v)
+
+
+def read_signals(msgs: list, n: int, names: list[str], fields: list[str]) -> dict[str, np.ndarray]:
+    """The controller's signals from ``n`` ``/control`` messages (their ``signals`` message or
+    object, fields ``fields``): signal name → (n, k) float array."""
+    out = {}
+    for name, f in zip(names, fields, strict=True):
+        rows = [_get(msg[SIGNALS_FIELD] if isinstance(msg, dict) else msg.signals, f)
+                for msg in msgs[:n]]  # fmt: skip
+        out[name] = _float_array(rows).reshape(n, -1)
+    return out
+
+
+def _tf_track(times: list[int], msgs: list) -> TfTrack:
+    frames = tuple(tr.child_frame_id for tr in msgs[0].transforms) if msgs else ()
+    parents = tuple(tr.parent_frame_id for tr in msgs[0].transforms) if msgs else ()
+    k = len(frames)
+    pos = np.array(
+        [[(tr.translation.x, tr.translation.y, tr.translation.z) for tr in m.transforms]
+         for m in msgs]
+    ).reshape(len(msgs), k, 3)  # fmt: skip
+    quat = np.array(
+        [[(tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z) for tr in m.transforms]
+         for m in msgs]
+    ).reshape(len(msgs), k, 4)  # fmt: skip
+    wpos, wquat = geometry.compose_poses(parents, frames, pos, quat)
+    return TfTrack(np.array(times, dtype=np.int64) / 1e9, frames, wpos, wquat, parents)
 
 
 def read_episode(path: str | Path) -> LoggedEpisode:
@@ -291,31 +321,14 @@ def read_episode(path: str | Path) -> LoggedEpisode:
             raise LogError(f"{path}: {t} is not aligned with /control in log time")
 
     arrays: dict[str, np.ndarray] = {}
-    js = rows["/joint_states"][1][:n]
-    nj = len(js[0].joints) if js else len(info.get("joints", "").split(",") or [])
-    arrays["q"] = _float_array([[j.position for j in m.joints] for m in js], nj)
-    arrays["qd"] = _float_array([[j.velocity for j in m.joints] for m in js], nj)
-    arrays["tau_joint_states"] = _float_array([[j.effort for j in m.joints] for m in js], nj)
-    for topic, names in JSON_FIELDS.items():
-        msgs = rows[topic][1][:n]
-        arrays.update({k: _json_column(k, [msg[k] for msg in msgs], n, nj) for k in names})
-    del arrays["tau_joint_states"]  # the same numbers as /control.tau
-
-    tf_times, tf_msgs = decoded("/tf")
-    frames = tuple(tr.child_frame_id for tr in tf_msgs[0].transforms) if tf_msgs else ()
-    pos = np.array(
-        [
-            [(tr.translation.x, tr.translation.y, tr.translation.z) for tr in m.transforms]
-            for m in tf_msgs
-        ]
-    ).reshape(len(tf_msgs), len(frames), 3)
-    quat = np.array(
-        [
-            [(tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z) for tr in m.transforms]
-            for m in tf_msgs
-        ]
-    ).reshape(len(tf_msgs), len(frames), 4)
-    tf = TfTrack(np.array(tf_times, dtype=np.int64) / 1e9, frames, pos, quat)
+    nj = len([j for j in info.get("joints", "").split(",") if j])
+    msgs = rows["/control"][1][:n]
+    for k in CONTROL_FIELDS:
+        arrays[k] = _column(k, [_get(msg, k) for msg in msgs], n, nj)
+    names = json.loads(info.get("signals", "[]"))
+    fields = json.loads(info.get("signal_fields", "[]")) or names
+    signals = read_signals(msgs, n, names, fields) if names else {}
+    tf = _tf_track(*decoded("/tf"))
 
     ev_times, ev_msgs = decoded("/events") if "/events" in topics else ([], [])
     level_names = {
@@ -334,5 +347,5 @@ def read_episode(path: str | Path) -> LoggedEpisode:
         tf=tf,
         events=events,
         complete=complete,
-        signals=read_signals(decoded(SIGNALS_TOPIC)[1], n) if SIGNALS_TOPIC in topics else {},
+        signals=signals,
     )

@@ -7,39 +7,62 @@ channels on a Foxglove context, for the MCAP writer and the live stream alike.
 
 from __future__ import annotations
 
+import json
+
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import foxglove
-from foxglove.channels import (
-    FrameTransformsChannel,
-    JointStatesChannel,
-    LogChannel,
-    SceneUpdateChannel,
-)
+from foxglove.channels import LogChannel, SceneUpdateChannel
 from foxglove.messages import Timestamp
 
-#: Bumped when the channel layout changes incompatibly.
-FORMAT_VERSION = "1"
-#: Upper bound of the ``/tf`` rate, Hz.
+#: Bumped when the channel layout changes incompatibly (2: URDF, /tf tree, one /control).
+FORMAT_VERSION = "2"
+#: Upper bound of the ``/tf`` and ``/joint_states`` rate, Hz.
 TF_RATE_HZ = 100.0
 #: Topics every episode log has; :func:`~puma_ismc.logs.read_episode` refuses a file lacking
 #: one (but /events).
-TOPICS = (
-    "/joint_states", "/tf", "/scene", "/control", "/reference", "/task", "/measured", "/events",
-)  # fmt: skip
+TOPICS = ("/robot_description", "/joint_states", "/tf", "/scene", "/control", "/events")
 #: Topics with one message per control step.
-ROW_TOPICS = ("/joint_states", "/control", "/reference", "/task", "/measured")
+ROW_TOPICS = ("/control",)
+#: Encodings of ``/control`` (``write_mcap(encoding=...)``).
+ENCODINGS = ("protobuf", "json")
 META_EPISODE = "puma_ismc.episode"
 META_VERSIONS = "puma_ismc.versions"
 META_ERROR = "puma_ismc.error"
 LOGGER_NAME = "puma_ismc"
+#: Schema name Foxglove's URDF layer and ROS tools take a robot description in (field ``data``).
+ROBOT_DESCRIPTION_SCHEMA = "std_msgs/String"
 
-Payload = Any  # a foxglove message object, or the bytes of a JSON message
+Payload = Any  # a foxglove message object, or the bytes of a JSON or protobuf message
 LogMessage = tuple[str, Payload, int]  # (topic, payload, log_time ns)
 
 _VEC = {"type": "array", "items": {"type": "number"}}
 _BOOLS = {"type": "array", "items": {"type": "boolean"}}
+
+#: Fields of ``/control`` (control.proto), in message order, with their descriptions.
+CONTROL_DOC: dict[str, str] = {
+    "t": "simulated time, s",
+    "q": "true joint position, rad",
+    "qd": "true joint velocity, rad/s",
+    "q_meas": "noisy joint position the controller saw, rad",
+    "qd_meas": "noisy joint velocity the controller saw, rad/s",
+    "q_ref": "joint reference (task space: IK of x_ref), rad",
+    "qd_ref": "rad/s",
+    "e": "true tracking error (joint: rad; task: m, eq. 25 frame)",
+    "ed": "its rate (joint: rad/s; task: m/s)",
+    "e_meas": "tracking error the controller saw, from the noisy measurement",
+    "ed_meas": "its rate",
+    "tau_cmd": "commanded torque, N·m",
+    "tau": "applied (engine-clamped) torque, N·m",
+    "load": "load torque τ_l, N·m (the plant sees τ − τ_l)",
+    "x": "wrist centre, m, eq. 25 (base) frame, z down",
+    "x_ref": "its reference, m",
+    "saturated": "|tau_cmd| above the joint's torque limit",
+}
+CONTROL_FIELDS: tuple[str, ...] = tuple(CONTROL_DOC)
+#: The controller's signals sit in ``/control.signals`` (a message or JSON object).
+SIGNALS_FIELD = "signals"
 
 
 def _schema(title: str, description: str, props: dict[str, tuple[dict, str]]) -> dict:
@@ -52,57 +75,28 @@ def _schema(title: str, description: str, props: dict[str, tuple[dict, str]]) ->
     }
 
 
-#: JSON schemas of the JSON channels (topic → jsonschema); field order = order in each message.
-JSON_SCHEMAS: dict[str, dict] = {
-    "/control": _schema(
-        "puma_ismc.Control",
-        "Tracking and torques per control step (joint space: rad, N·m; task space: m)",
-        {
-            "t": ({"type": "number"}, "simulated time, s"),
-            "e": (_VEC, "true tracking error (joint: rad; task: m, eq. 25 frame)"),
-            "e_meas": (_VEC, "tracking error the controller saw, from the noisy measurement"),
-            "tau_cmd": (_VEC, "commanded torque, N·m"),
-            "tau": (_VEC, "applied (engine-clamped) torque, N·m"),
-            "load": (_VEC, "load torque τ_l, N·m (the plant sees τ − τ_l)"),
-            "saturated": (_BOOLS, "|tau_cmd| above the joint's torque limit"),
-        },
-    ),
-    "/reference": _schema(
-        "puma_ismc.Reference",
-        "Joint reference (task space: inverse kinematics of x_ref)",
-        {"q_ref": (_VEC, "rad"), "qd_ref": (_VEC, "rad/s")},
-    ),
-    "/task": _schema(
-        "puma_ismc.Task",
-        "Wrist centre and its reference in eq. 25's (base) frame, z down",
-        {"x": (_VEC, "m"), "x_ref": (_VEC, "m")},
-    ),
-    "/measured": _schema(
-        "puma_ismc.Measured",
-        "Noisy joint measurement the controller saw",
-        {"q_meas": (_VEC, "rad"), "qd_meas": (_VEC, "rad/s")},
-    ),
+def control_json_schema(signals: Sequence[str] = ()) -> dict:
+    """The jsonschema of ``/control`` in JSON encoding (the fields of control.proto; the
+    controller's signals, each a number array, in the object ``signals``)."""
+    props = {
+        k: ({"type": "number"} if k == "t" else _BOOLS if k == "saturated" else _VEC, d)
+        for k, d in CONTROL_DOC.items()
+    }
+    if signals:
+        props[SIGNALS_FIELD] = (
+            _schema("puma_ismc.Signals", "", {k: (_VEC, "controller signal") for k in signals}),
+            "the controller's signals() in its own units (the ISMC: s, tau0)",
+        )
+    return _schema("puma_ismc.Control", "Every numeric signal of one control step", props)
+
+
+#: JSON schemas of the JSON channels (topic → jsonschema) of a controller without signals.
+JSON_SCHEMAS: dict[str, dict] = {"/control": control_json_schema()}
+ROBOT_DESCRIPTION_JSON_SCHEMA = {
+    "title": ROBOT_DESCRIPTION_SCHEMA,
+    "type": "object",
+    "properties": {"data": {"type": "string", "description": "URDF XML"}},
 }
-#: Fields (= array names) of each JSON channel, in message order.
-JSON_FIELDS: dict[str, tuple[str, ...]] = {
-    topic: tuple(s["properties"]) for topic, s in JSON_SCHEMAS.items()
-}
-
-
-#: The controller's own recorded states (``signals()``: the ISMC's s and τ0, a user's anything),
-#: one message per control step, in a channel whose schema lists the controller's signals.
-SIGNALS_TOPIC = "/signals"
-
-
-def signals_schema(names: Sequence[str]) -> dict:
-    """The ``/signals`` schema of a controller with these signals (each a number array)."""
-    return _schema(
-        "puma_ismc.Signals",
-        "The controller's signals() per control step, in its own units (the ISMC: s in rad/s "
-        "or m/s, tau0 in N·m or N)",
-        {"t": ({"type": "number"}, "simulated time, s")}
-        | {k: (_VEC, "controller signal") for k in names},
-    )
 
 
 def timestamp(ns: int) -> Timestamp:
@@ -111,23 +105,44 @@ def timestamp(ns: int) -> Timestamp:
 
 
 def make_channels(
-    ctx: foxglove.Context, signals: Sequence[str] = ()
+    ctx: foxglove.Context, signals: Sequence[str] = (), encoding: str = "protobuf"
 ) -> dict[str, Callable[[Payload, int], None]]:
-    """Create the episode channels on ``ctx`` (and ``/signals`` if the controller has
-    ``signals``); returns topic → ``log(payload, log_time_ns)``."""
+    """Create the episode channels on ``ctx``; returns topic → ``log(payload, log_time_ns)``.
+
+    ``/joint_states``, ``/tf`` (foxglove schemas) and, in ``protobuf`` encoding, ``/control``
+    take serialized protobuf bytes; ``/control`` in ``json`` encoding and
+    ``/robot_description`` take JSON bytes; ``/scene`` and ``/events`` take foxglove messages.
+    ``signals`` are the protobuf field names (or JSON keys) of the controller's signals."""
+    from foxglove.messages import FrameTransforms, JointStates
+
+    from puma_ismc.logs import protobuf
+
+    if encoding not in ENCODINGS:
+        raise ValueError(f"encoding = {encoding!r}: must be one of {', '.join(ENCODINGS)}")
     typed = {
-        "/joint_states": JointStatesChannel("/joint_states", context=ctx),
-        "/tf": FrameTransformsChannel("/tf", context=ctx),
         "/scene": SceneUpdateChannel("/scene", context=ctx),
         "/events": LogChannel("/events", context=ctx),
     }
     out: dict[str, Callable[[Payload, int], None]] = {
         topic: (lambda msg, t, ch=ch: ch.log(msg, log_time=t)) for topic, ch in typed.items()
     }
-    schemas = dict(JSON_SCHEMAS)
-    if signals:
-        schemas[SIGNALS_TOPIC] = signals_schema(signals)
-    for topic, schema in schemas.items():
-        ch = foxglove.Channel(topic, schema=schema, context=ctx)
-        out[topic] = ch.base.log  # takes (bytes, log_time)
+    raw = {
+        "/joint_states": JointStates.get_schema(),
+        "/tf": FrameTransforms.get_schema(),
+    }
+    if encoding == "protobuf":
+        raw["/control"] = foxglove.Schema(
+            name=protobuf.CONTROL_TYPE, encoding="protobuf", data=protobuf.control_schema(signals)
+        )
+    for topic, schema in raw.items():
+        ch = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=ctx)
+        out[topic] = lambda msg, t, ch=ch: ch.log(msg, log_time=t)
+    json_channels = {"/robot_description": ROBOT_DESCRIPTION_JSON_SCHEMA}
+    if encoding == "json":
+        json_channels["/control"] = control_json_schema(signals)
+    for topic, js in json_channels.items():
+        name = js["title"]
+        schema = foxglove.Schema(name=name, encoding="jsonschema", data=json.dumps(js).encode())
+        ch = foxglove.Channel(topic, schema=schema, message_encoding="json", context=ctx)
+        out[topic] = lambda msg, t, ch=ch: ch.log(msg, log_time=t)
     return out

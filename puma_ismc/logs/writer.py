@@ -20,8 +20,10 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from puma_ismc.config import to_dict
 from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
 from puma_ismc.exceptions import LogError
+from puma_ismc.logs import protobuf
 from puma_ismc.logs.messages import iter_messages
 from puma_ismc.logs.schemas import (
+    ENCODINGS,
     FORMAT_VERSION,
     META_EPISODE,
     META_ERROR,
@@ -30,8 +32,11 @@ from puma_ismc.logs.schemas import (
 )
 from puma_ismc.viewers import geometry
 
+#: ``write_mcap(fmt=...)``: Foxglove (protobuf/JSON channels) or a ROS 2 bag (cdr).
+FORMATS = ("foxglove", "ros2")
 
-def _metadata(rec: Recording, m: mujoco.MjModel) -> dict[str, str]:
+
+def metadata(rec: Recording, m: mujoco.MjModel) -> dict[str, str]:
     meta = rec.meta
     cfg = meta.get("config")
     if cfg is None:
@@ -50,10 +55,12 @@ def _metadata(rec: Recording, m: mujoco.MjModel) -> dict[str, str]:
         "substeps": str(meta.get("substeps", "")),
         "state_spec": str(meta.get("state_spec", int(STATE_SPEC))),
         "joints": ",".join(m.joint(j).name for j in range(m.njnt)),
+        "signals": json.dumps(list(rec.signals)),
+        "signal_fields": json.dumps(protobuf.signal_field_names(list(rec.signals))),
     }
 
 
-def _model_mjb(m: mujoco.MjModel) -> bytes:
+def model_mjb(m: mujoco.MjModel) -> bytes:
     buf = np.zeros(mujoco.mj_sizeModel(m), np.uint8)
     mujoco.mj_saveModel(m, None, buf)
     return buf.tobytes()
@@ -68,8 +75,14 @@ def write_mcap(
     chunk_size: int = 1 << 20,
     compression_threads: int = 0,
     overwrite: bool = True,
+    encoding: str = "protobuf",
+    fmt: str = "foxglove",
 ) -> Path:
     """Write ``rec`` to an MCAP file (zstd chunks of ``chunk_size`` bytes, uncompressed).
+
+    ``encoding``: ``/control`` as ``"protobuf"`` (``control.proto``, the default) or
+    ``"json"``; the other channels are the same either way. ``fmt="ros2"`` writes a ROS 2 bag
+    instead (:func:`puma_ismc.logs.ros2.write_ros2`: cdr, ``sensor_msgs``/``tf2_msgs``).
 
     One :class:`foxglove.Context` per call, so episodes never mix. ``model`` is the plant the
     episode ran on (default: rebuilt from ``rec.config``). ``config_text`` (the TOML the episode
@@ -78,11 +91,22 @@ def write_mcap(
     metadata and a ``puma_ismc.error`` metadata record are written, then the error propagates.
     ``compression_threads=0`` compresses on the calling thread (best for process pools).
     """
+    if fmt not in FORMATS:
+        raise LogError(f"fmt = {fmt!r}: must be one of {', '.join(FORMATS)}")
+    if encoding not in ENCODINGS:
+        raise LogError(f"encoding = {encoding!r}: must be one of {', '.join(ENCODINGS)}")
     path = Path(path)
+    if fmt == "ros2":
+        from puma_ismc.logs.ros2 import write_ros2
+
+        return write_ros2(
+            rec, path, model=model, config_text=config_text, chunk_size=chunk_size,
+            overwrite=overwrite,
+        )  # fmt: skip
     m = model if model is not None else prepare_plant(rec.config)
     if path.exists() and not overwrite:
         raise LogError(f"{path}: exists (pass overwrite=True to replace it)")
-    meta = _metadata(rec, m)
+    meta = metadata(rec, m)
     versions = {k: str(v) for k, v in rec.meta.get("versions", {}).items()}
     xml = geometry.plant_xml(m)  # warns if the MJCF cannot reproduce the plant
     cfg_name, cfg_type, cfg_data = (
@@ -108,14 +132,14 @@ def write_mcap(
             writer.write_metadata(META_VERSIONS, versions)
         for name, media, data in (
             ("model.xml", "application/xml", xml.encode()),
-            ("model.mjb", "application/x-mujoco-mjb", _model_mjb(m)),
+            ("model.mjb", "application/x-mujoco-mjb", model_mjb(m)),
             (cfg_name, cfg_type, cfg_data.encode()),
         ):
             writer.attach(log_time=0, create_time=0, name=name, media_type=media, data=data)
-        log = make_channels(ctx, list(rec.signals))
+        log = make_channels(ctx, json.loads(meta["signal_fields"]), encoding)
         count = 0
         try:
-            for topic, payload, t_ns in iter_messages(rec, m):
+            for topic, payload, t_ns in iter_messages(rec, m, encoding=encoding):
                 log[topic](payload, t_ns)
                 count += 1
         except BaseException as exc:

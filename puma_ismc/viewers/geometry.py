@@ -296,3 +296,64 @@ def model_difference(
         if not np.allclose(x, y, rtol=rtol, atol=atol):
             return f"{name} differs by up to {np.abs(x - y).max():.3g}"
     return ""
+
+
+def body_parents(m: mujoco.MjModel) -> list[str]:
+    """The parent body of each non-world body, in the order of :func:`body_names` (the parent
+    frames of the kinematic tree on ``/tf``)."""
+    return [m.body(int(m.body_parentid[b])).name for b in range(1, m.nbody)]
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (…, 4) quaternions (w, x, y, z)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def relative_poses(
+    m: mujoco.MjModel, pos: np.ndarray, quat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each body's pose in its parent body's frame, from world poses of :func:`body_poses`
+    ((n, nbody - 1, 3) m and (n, nbody - 1, 4) (w, x, y, z)): p = R_parentᵀ (p_child −
+    p_parent), q = q̄_parent q_child; the world body has the identity pose."""
+    n = len(pos)
+    wpos = np.concatenate([np.zeros((n, 1, 3)), pos], axis=1)
+    wquat = np.concatenate([np.tile([1.0, 0, 0, 0], (n, 1, 1)), quat], axis=1)
+    par = np.asarray(m.body_parentid[1:], int)
+    qp = wquat[:, par]
+    conj = qp * np.array([1.0, -1, -1, -1])
+    d = np.concatenate([np.zeros((n, len(par), 1)), pos - wpos[:, par]], axis=2)
+    rel_pos = _quat_mul(_quat_mul(conj, d), qp)[..., 1:]
+    rel_quat = _quat_mul(conj, quat)
+    return rel_pos, rel_quat
+
+
+def compose_poses(
+    parents: Sequence[str], children: Sequence[str], pos: np.ndarray, quat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World poses of the ``children`` frames from parent→child transforms (the inverse of
+    :func:`relative_poses`): ``pos`` (n, k, 3) m, ``quat`` (n, k, 4) (w, x, y, z); a parent
+    must come before its children, and the root parent is ``world``."""
+    n, k = pos.shape[:2]
+    wpos, wquat = np.empty_like(pos), np.empty_like(quat)
+    index = {c: i for i, c in enumerate(children)}
+    for i, p in enumerate(parents):
+        if p == "world" or p not in index:
+            wpos[:, i], wquat[:, i] = pos[:, i], quat[:, i]
+            continue
+        j = index[p]
+        qp = wquat[:, j]
+        v = np.concatenate([np.zeros((n, 1)), pos[:, i]], axis=1)
+        rot = _quat_mul(_quat_mul(qp, v), qp * np.array([1.0, -1, -1, -1]))[:, 1:]
+        wpos[:, i] = wpos[:, j] + rot
+        wquat[:, i] = _quat_mul(qp, quat[:, i])
+    return wpos, wquat
