@@ -60,8 +60,13 @@ def rpy(quat_wxyz) -> tuple[float, float, float]:
 
 def _effort(m: mujoco.MjModel, j: int) -> float | None:
     for a in range(m.nactuator):
-        if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and m.actuator_trnid[a, 0] == j:
-            lo, hi = m.actuator_forcerange[a] if m.actuator_forcelimited[a] else m.actuator_ctrlrange[a]
+        if (
+            int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+            and m.actuator_trnid[a, 0] == j
+        ):
+            lo, hi = (
+                m.actuator_forcerange[a] if m.actuator_forcelimited[a] else m.actuator_ctrlrange[a]
+            )
             return float(max(abs(lo), abs(hi)) * abs(m.actuator_gear[a, 0]))
     return None
 
@@ -82,7 +87,10 @@ def kinematic_tree(m: mujoco.MjModel) -> list[TreeJoint]:
             continue
         j = int(m.body_jntadr[b])
         kind = int(m.jnt_type[j])
-        if nj > 1 or kind not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+        if nj > 1 or kind not in (
+            int(mujoco.mjtJoint.mjJNT_HINGE),
+            int(mujoco.mjtJoint.mjJNT_SLIDE),
+        ):
             raise ValueError(f"body {child!r}: URDF needs one hinge or slide joint per body")
         if np.any(m.jnt_pos[j] != 0):
             raise ValueError(f"joint {m.joint(j).name!r}: not at the origin of body {child!r}")
@@ -92,8 +100,15 @@ def kinematic_tree(m: mujoco.MjModel) -> list[TreeJoint]:
         rng = tuple(float(v) for v in m.jnt_range[j]) if limited or not hinge else None
         out.append(
             TreeJoint(
-                m.joint(j).name, typ, parent, child, pos, quat,
-                tuple(float(v) for v in m.jnt_axis[j]), rng, _effort(m, j),
+                m.joint(j).name,
+                typ,
+                parent,
+                child,
+                pos,
+                quat,
+                tuple(float(v) for v in m.jnt_axis[j]),
+                rng,
+                _effort(m, j),
             )  # fmt: skip
         )
     return out
@@ -167,7 +182,9 @@ def urdf_xml(m: mujoco.MjModel, name: str = "puma560") -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m puma_ismc.urdf", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m puma_ismc.urdf", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--out", required=True, help="URDF file to write")
     ap.add_argument("--payload-mass", type=float, default=0.0, help="payload, kg (default 0)")
     args = ap.parse_args(argv)

@@ -35,7 +35,7 @@ from puma_ismc.viewers.live import LiveStreamer
 
 ROW_ARRAYS = (
     "t", "q", "qd", "tau", "e", "e_meas", "tau_cmd", "load", "saturated", "q_ref", "qd_ref",
-    "x", "x_ref", "q_meas", "qd_meas",
+    "x", "x_ref", "q_meas", "qd_meas", "ed", "ed_meas",
 )  # fmt: skip
 
 
@@ -65,6 +65,19 @@ def written(rec, tmp_path_factory):
     return logs.write_mcap(rec, tmp_path_factory.mktemp("logs") / "joint.mcap")
 
 
+def control_message_class(rec):
+    """The protobuf class of a recording's ``/control`` (its signals included)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    fds = descriptor_pb2.FileDescriptorSet.FromString(
+        logs.control_schema([k for k, _ in logs.signal_fields(rec)])
+    )
+    pool = descriptor_pool.DescriptorPool()
+    for f in fds.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName("puma_ismc.Control"))
+
+
 def assert_same_arrays(ep_arrays, rec_arrays, n=None):
     for k in ROW_ARRAYS:
         a, b = ep_arrays[k], rec_arrays[k] if n is None else rec_arrays[k][:n]
@@ -79,7 +92,7 @@ def test_round_trip_is_exact(rec, written):
     assert set(ep.arrays) == set(ROW_ARRAYS)
     assert_same_arrays(ep.arrays, rec.arrays)
     assert ep.q is ep.arrays["q"]
-    # the controller's signals (the ISMC's s and τ0) come back on /signals, bit for bit
+    # the controller's signals (the ISMC's s and τ0) come back from /control.signals, exactly
     assert set(ep.signals) == {"s", "tau0"}
     for k, v in rec.signals.items():
         assert np.array_equal(ep.signals[k], v), k
@@ -105,19 +118,23 @@ def test_log_times_are_simulated_time(rec, written):
     expected = np.rint(rec.t * 1e9).astype(np.int64).tolist()
     for topic in logs.ROW_TOPICS:
         assert times[topic] == expected, topic
-    assert times["/scene"] == [0]
+    assert times["/scene"] == [0] and times["/robot_description"] == [0]
     assert times["/tf"] == expected[::10]  # ≤ 100 Hz at the 1 kHz control rate
+    assert times["/joint_states"] == expected[::10]
 
 
 def test_tf_replays_recorded_states(rec, written):
     ep = logs.read_episode(written)
     m = prepare_plant(rec.config)
     assert ep.tf.frames == tuple(geometry.body_names(m))
+    # the kinematic tree: world → base, then one parent → child per URDF joint
+    assert ep.tf.parents == tuple(m.body(int(m.body_parentid[b])).name for b in range(1, m.nbody))
+    assert ep.tf.parents[:2] == ("world", "base")
     d = mujoco.MjData(m)
     for i, k in enumerate(range(0, len(rec.t), 10)):
         mujoco.mj_setState(m, d, rec.state[k], rec.meta["state_spec"])
         mujoco.mj_kinematics(m, d)
-        assert np.array_equal(ep.tf.positions[i], d.xpos[1:])
+        assert np.array_equal(ep.tf.positions[i], d.xpos[1:])  # MuJoCo's, from the MJB
         assert np.array_equal(ep.tf.quaternions[i], d.xquat[1:])
     np.testing.assert_allclose(ep.tf.times, rec.t[::10], atol=1e-12)
     # the base carries eq. 25's frame: world = p + R x for the wrist centre
@@ -183,7 +200,7 @@ def test_diverged_episode_and_non_finite_values(rec, tmp_path):
     assert ep.events[-1].level == "Error"
     assert ep.events[-1].message == "diverged at t = 0.999 s: test"
     assert math.isclose(ep.events[-1].t, rec.t[-1])
-    assert np.isnan(ep.e[-1, 1]) and np.isnan(ep.signals["s"][-2, 0])  # written as JSON null
+    assert np.isnan(ep.e[-1, 1]) and np.isinf(ep.signals["s"][-2, 0])
     assert np.array_equal(ep.e[:-1], rec.e[:-1]) and np.array_equal(
         ep.e[-1, [0, 2]], rec.e[-1, [0, 2]]
     )
@@ -308,8 +325,8 @@ def test_error_midway_leaves_a_finalized_readable_file(rec, tmp_path, monkeypatc
 
     def failing(r, m=None, **kw):
         for i, item in enumerate(real(r, m, **kw)):
-            if i == 2000:
-                raise RuntimeError("boom at message 2000")
+            if i == 600:
+                raise RuntimeError("boom at message 600")
             yield item
 
     monkeypatch.setattr(writer, "iter_messages", failing)
@@ -318,11 +335,11 @@ def test_error_midway_leaves_a_finalized_readable_file(rec, tmp_path, monkeypatc
         logs.write_mcap(rec, p, chunk_size=16 * 1024)
     with open(p, "rb") as f:
         summary = make_reader(f).get_summary()  # footer and summary present: finalized
-    assert summary is not None and summary.statistics.message_count == 2000
+    assert summary is not None and summary.statistics.message_count == 600
     with pytest.warns(UserWarning, match="writer stopped early .*boom"):
         ep = logs.read_episode(p)
     assert not ep.complete
-    assert ep.metadata[logs.META_ERROR]["messages_written"] == "2000"
+    assert ep.metadata[logs.META_ERROR]["messages_written"] == "600"
     n = len(ep.t)
     assert 300 < n < len(rec.t)
     assert_same_arrays(ep.arrays, rec.arrays, n)
@@ -335,15 +352,18 @@ def test_committed_layout_is_generated():
     layout = json.loads(logs.layout_json())
     text = json.dumps(layout)
     for i in range(3):
-        for path in ("/control.e", "/control.tau", "/signals.tau0"):
+        for path in ("/control.e", "/control.tau", "/control.signals.tau0"):
             assert f'"{path}[{i}]"' in text
     assert '"/scene"' in text
+    urdf_layer = text.split('"layerId": "foxglove.Urdf"')
+    assert len(urdf_layer) == 2 and '"jointStatesTopic": "/joint_states"' in text
 
 
 def test_live_stream_advertises_and_sends_the_episode(rec):
     from websockets.sync.client import connect
 
     short = run_episode(EpisodeConfig(duration=0.5, seed=1))
+    control_type = control_message_class(short)
     with LiveStreamer(short, port=0, wait_for_subscriber=10.0) as live:
         assert live.ws_url.startswith("ws://127.0.0.1:")
         player = threading.Thread(target=live.run, daemon=True)
@@ -356,9 +376,10 @@ def test_live_stream_advertises_and_sends_the_episode(rec):
                 msg = json.loads(ws.recv(timeout=10))
                 if msg["op"] == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
-            assert set(channels) == {*logs.TOPICS, "/signals"}  # the ISMC has signals
+            assert set(channels) == set(logs.TOPICS)
             assert channels["/joint_states"]["schemaName"] == "foxglove.JointStates"
-            assert channels["/control"]["encoding"] == "json"
+            assert channels["/control"]["encoding"] == "protobuf"
+            assert channels["/control"]["schemaName"] == "puma_ismc.Control"
             sub = {"id": 1, "channelId": channels["/control"]["id"]}
             ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
             rows, log_times, clock = [], [], []
@@ -366,13 +387,13 @@ def test_live_stream_advertises_and_sends_the_episode(rec):
                 frame = ws.recv(timeout=5)
                 if isinstance(frame, bytes) and frame[0] == 1:  # message data
                     log_times.append(int.from_bytes(frame[5:13], "little"))
-                    rows.append(json.loads(frame[13:]))
+                    rows.append(control_type.FromString(frame[13:]))
                 elif isinstance(frame, bytes) and frame[0] == 2:  # server time
                     clock.append(int.from_bytes(frame[1:9], "little"))
         player.join(timeout=10)
-    assert [r["t"] for r in rows] == short.t.tolist()  # every row, from the start, in order
+    assert [r.t for r in rows] == short.t.tolist()  # every row, from the start, in order
     assert log_times == np.rint(short.t * 1e9).astype(np.int64).tolist()  # simulated time
-    assert rows[-1]["e"] == short.e[-1].tolist()
+    assert list(rows[-1].e) == short.e[-1].tolist()
     assert clock and clock == sorted(clock) and clock[-1] <= round(short.t[-1] * 1e9)
 
 
@@ -429,3 +450,42 @@ def test_live_stream_stops_when_the_wait_is_interrupted(rec):
     with LiveStreamer(rec, port=0, clock=clock, wait=lambda s: True) as live:  # stop() at once
         sent = live.play(messages)
     assert sent == sum(t_ns == messages[0][2] for _, _, t_ns in messages)  # those at t = 0
+
+
+def test_json_encoding_round_trips_exactly(rec, tmp_path):
+    p = logs.write_mcap(rec, tmp_path / "json.mcap", encoding="json")
+    ep = logs.read_episode(p)
+    assert_same_arrays(ep.arrays, rec.arrays)
+    for k, v in rec.signals.items():
+        assert np.array_equal(ep.signals[k], v), k
+    with open(p, "rb") as f:
+        summary = make_reader(f).get_summary()
+    control = next(c for c in summary.channels.values() if c.topic == "/control")
+    assert control.message_encoding == "json"
+    with pytest.raises(logs.LogError, match="encoding"):
+        logs.write_mcap(rec, tmp_path / "x.mcap", encoding="xml")
+
+
+def test_control_decodes_with_the_official_protobuf_decoder(rec, written):
+    with open(written, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        msgs = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/control"])]
+        [(schema, _, _, js)] = list(reader.iter_decoded_messages(topics=["/joint_states"]))[:1]
+        [(_, _, _, tf)] = list(reader.iter_decoded_messages(topics=["/tf"]))[:1]
+        [(rs, _, rd)] = list(reader.iter_messages(topics=["/robot_description"]))
+    assert len(msgs) == len(rec.t)
+    k = 123
+    assert msgs[k].t == rec.t[k] and list(msgs[k].e) == rec.e[k].tolist()
+    assert list(msgs[k].saturated) == rec.saturated[k].tolist()
+    assert list(msgs[k].signals.tau0) == rec.signals["tau0"][k].tolist()
+    assert [j.name for j in js.joints] == ["j1", "j2", "j3"]  # the URDF's joint names
+    assert [j.position for j in js.joints] == rec.q[0].tolist()
+    assert (tf.transforms[0].parent_frame_id, tf.transforms[0].child_frame_id) == ("world", "base")
+    assert rs.name == "std_msgs/String" and json.loads(rd.data)["data"].startswith("<?xml")
+
+
+def test_signal_names_that_are_not_identifiers(rec, tmp_path):
+    odd = dataclasses.replace(rec, signals={"s.x": rec.signals["s"], "2tau": rec.signals["tau0"]})
+    ep = logs.read_episode(logs.write_mcap(odd, tmp_path / "odd.mcap"))
+    assert list(ep.signals) == ["s.x", "2tau"]
+    assert np.array_equal(ep.signals["2tau"], rec.signals["tau0"])

@@ -38,13 +38,13 @@ from puma_ismc.logs.messages import iter_messages, json_fields, signal_fields
 from puma_ismc.logs.protobuf import control_schema
 from puma_ismc.logs.reader import LoggedEpisode, TfTrack, read_episode
 from puma_ismc.logs.schemas import (
+    ENCODINGS,
     FORMAT_VERSION,
     JSON_SCHEMAS,
     LOGGER_NAME,
     META_EPISODE,
     META_ERROR,
     META_VERSIONS,
-    ENCODINGS,
     ROW_TOPICS,
     TF_RATE_HZ,
     TOPICS,

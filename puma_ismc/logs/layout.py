@@ -13,11 +13,15 @@ from typing import Any
 from puma_ismc.resources import asset_path
 
 LAYOUT_PATH = asset_path("foxglove_layout.json")
+#: Instance id of the 3D panel's URDF layer (the robot from ``/robot_description``, its joints
+#: driven by ``/joint_states``).
+URDF_LAYER_ID = "puma-urdf"
 
 
 def foxglove_layout() -> Any:
-    """The Foxglove layout for episode logs: 3D view (``/scene`` + ``/tf``), events, and plots
-    of e, τ and τ0 per joint from ``/control`` and of q against q_ref."""
+    """The Foxglove layout for episode logs: 3D view (a URDF layer loading ``/robot_description``
+    with its joints driven by ``/joint_states``, plus ``/scene`` on the ``/tf`` tree), events,
+    and plots of e, τ and τ0 per joint from ``/control`` and of q against q_ref."""
     from foxglove import layouts as L
 
     def plot(title: str, series: list[tuple[str, str]], ylabel: str) -> Any:
@@ -37,6 +41,20 @@ def foxglove_layout() -> Any:
         config=L.ThreeDeeConfig(
             follow_tf="world",
             topics={"/scene": L.BaseRendererSceneUpdateTopicSettings(visible=True)},
+            layers={
+                URDF_LAYER_ID: L.BaseRendererUrdfLayerSettings(
+                    instance_id=URDF_LAYER_ID,
+                    layer_id="foxglove.Urdf",
+                    label="PUMA 560 (URDF)",
+                    visible=True,
+                    order=1,
+                    source_type="topic",
+                    topic="/robot_description",
+                    control_mode="jointStates",
+                    joint_states_topic="/joint_states",
+                    display_mode="visual",
+                )
+            },
             camera_state=L.ThreeDeeCameraState(
                 distance=2.8, perspective=True, phi=60.0, theta_offset=45.0, target=(0, 0, 0.6)
             ),
@@ -45,11 +63,15 @@ def foxglove_layout() -> Any:
     per_joint = [
         plot("tracking error e", [(f"/control.e[{i}]", f"e{i + 1}") for i in range(3)], "e"),
         plot("applied torque τ", [(f"/control.tau[{i}]", f"τ{i + 1}") for i in range(3)], "N·m"),
-        plot("ISMC integral τ0", [(f"/signals.tau0[{i}]", f"τ0_{i + 1}") for i in range(3)], "τ0"),
+        plot(
+            "ISMC integral τ0",
+            [(f"/control.signals.tau0[{i}]", f"τ0_{i + 1}") for i in range(3)],
+            "τ0",
+        ),
         plot(
             "joints q and q_ref",
             [(f"/joint_states.joints[{i}].position", f"q{i + 1}") for i in range(3)]
-            + [(f"/reference.q_ref[{i}]", f"q_ref{i + 1}") for i in range(3)],
+            + [(f"/control.q_ref[{i}]", f"q_ref{i + 1}") for i in range(3)],
             "rad",
         ),
     ]

@@ -35,7 +35,9 @@ _FIELD = re.compile(r"^(repeated\s+)?([A-Za-z_][\w.]*)\s+([A-Za-z_]\w*)\s*=\s*(\
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
-def parse_proto(text: str, name: str = f"{PACKAGE}/{PROTO_FILE}") -> descriptor_pb2.FileDescriptorProto:
+def parse_proto(
+    text: str, name: str = f"{PACKAGE}/{PROTO_FILE}"
+) -> descriptor_pb2.FileDescriptorProto:
     """The ``FileDescriptorProto`` of a proto3 file with messages of ``double``/``bool``/
     ``float`` fields (optionally ``repeated``, packed) and fields of the file's own messages.
     Raises ``ValueError`` on anything else (enums, imports, options, nested messages)."""
@@ -294,4 +296,6 @@ def frame_transforms(
 
 
 def descriptor_set(files: Sequence[descriptor_pb2.FileDescriptorProto]) -> bytes:
-    return descriptor_pb2.FileDescriptorSet(file=[copy.deepcopy(f) for f in files]).SerializeToString()
+    return descriptor_pb2.FileDescriptorSet(
+        file=[copy.deepcopy(f) for f in files]
+    ).SerializeToString()

@@ -257,6 +257,27 @@ def read_signals(msgs: list, n: int, names: list[str], fields: list[str]) -> dic
     return out
 
 
+def _exact_world_poses(tf: TfTrack, arrays: dict, attachments: dict) -> None:
+    """Replace the composed world poses by MuJoCo's own (``mj_kinematics`` of the logged q on
+    the attached exact ``model.mjb``), bit for bit what the writer computed; kept composed
+    when the MJB cannot be loaded or q is missing at a ``/tf`` time."""
+    mjb = attachments.get("model.mjb")
+    if mjb is None or not len(tf.times):
+        return
+    try:
+        m = mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": mjb})
+    except Exception:
+        return
+    if tf.frames != tuple(geometry.body_names(m)) or arrays["q"].shape[1:] != (m.nq,):
+        return
+    t_ns = np.rint(arrays["t"] * 1e9).astype(np.int64)
+    rows = np.searchsorted(t_ns, np.rint(tf.times * 1e9).astype(np.int64))
+    if rows.max() >= len(t_ns) or not np.array_equal(t_ns[rows], np.rint(tf.times * 1e9)):
+        return
+    pos, quat = geometry.body_poses(m, arrays["q"], int(mujoco.mjtState.mjSTATE_QPOS), rows)
+    tf.positions, tf.quaternions = pos, quat
+
+
 def _tf_track(times: list[int], msgs: list) -> TfTrack:
     frames = tuple(tr.child_frame_id for tr in msgs[0].transforms) if msgs else ()
     parents = tuple(tr.parent_frame_id for tr in msgs[0].transforms) if msgs else ()
@@ -329,6 +350,7 @@ def read_episode(path: str | Path) -> LoggedEpisode:
     fields = json.loads(info.get("signal_fields", "[]")) or names
     signals = read_signals(msgs, n, names, fields) if names else {}
     tf = _tf_track(*decoded("/tf"))
+    _exact_world_poses(tf, arrays, raw.attachments)
 
     ev_times, ev_msgs = decoded("/events") if "/events" in topics else ([], [])
     level_names = {

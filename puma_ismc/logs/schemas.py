@@ -8,7 +8,6 @@ channels on a Foxglove context, for the MCAP writer and the live stream alike.
 from __future__ import annotations
 
 import json
-
 from collections.abc import Callable, Sequence
 from typing import Any
 
