@@ -489,3 +489,41 @@ def test_signal_names_that_are_not_identifiers(rec, tmp_path):
     ep = logs.read_episode(logs.write_mcap(odd, tmp_path / "odd.mcap"))
     assert list(ep.signals) == ["s.x", "2tau"]
     assert np.array_equal(ep.signals["2tau"], rec.signals["tau0"])
+
+
+def test_live_from_inside_the_loop_streams_before_the_episode_ends(tmp_path):
+    from websockets.sync.client import connect
+
+    from puma_ismc.viewers.live import LiveStreamer, _Placeholder, stream_episode_live
+
+    cfg = EpisodeConfig(duration=0.6, seed=4)
+    live = LiveStreamer(_Placeholder(cfg, ["s", "tau0"]), port=0, speed=1.0)
+    live.start()
+    out: dict = {}
+    runner = threading.Thread(
+        target=lambda: out.setdefault("rec", stream_episode_live(cfg, streamer=live)), daemon=True
+    )
+    with connect(live.ws_url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+        channels = {}
+        while "/control" not in channels:
+            msg = ws.recv(timeout=10)
+            if isinstance(msg, str) and json.loads(msg)["op"] == "advertise":
+                channels.update({c["topic"]: c for c in json.loads(msg)["channels"]})
+        sub = {"id": 1, "channelId": channels["/control"]["id"]}
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
+        runner.start()
+        got = 0
+        while got < 5:
+            frame = ws.recv(timeout=10)
+            if isinstance(frame, bytes) and frame[0] == 1:
+                got += 1
+        assert runner.is_alive()  # messages arrive while the episode is still simulating
+    runner.join(timeout=30)
+    rec = out["rec"]
+    ref = run_episode(cfg)
+    for k in ROW_ARRAYS:
+        assert np.array_equal(rec.arrays[k], ref.arrays[k]), k
+    a = logs.write_mcap(rec, tmp_path / "live.mcap").read_bytes()
+    b = logs.write_mcap(ref, tmp_path / "ref.mcap").read_bytes()
+    assert logs.read_episode(tmp_path / "live.mcap").arrays["e"].tobytes() == ref.e.tobytes()
+    assert len(a) == len(b)

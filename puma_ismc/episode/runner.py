@@ -149,6 +149,8 @@ def _run_group(
         ref_rows = tuple(stack(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
         neg_load = -stack(lambda p: p.load)
     changes = set().union(*(p.load_changes() for p in plans))
+    if callable(getattr(on_step, "bind", None)):  # e.g. the live stream: reads the stepper
+        on_step.bind(stepper=stepper, controller=ctrl, plan=p0, model=models[0], config=cfgs[0])
     res = run_loop(
         stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load, changes,
         cfgs[0].max_qd, state_slices(models[0])["ctrl"], on_step,

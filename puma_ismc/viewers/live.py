@@ -24,6 +24,7 @@ from typing import Any
 
 import foxglove
 import mujoco
+import numpy as np
 from foxglove.websocket import Capability, ChannelView, Client
 
 from puma_ismc.episode import Recording, prepare_plant
@@ -102,7 +103,9 @@ class LiveStreamer:
         if self.server is None:
             # keep the context referenced: channels and server detach when it is collected
             self._ctx = ctx = foxglove.Context()
-            self._log = make_channels(ctx, list(self.rec.signals))
+            from puma_ismc.logs.protobuf import signal_field_names
+
+            self._log = make_channels(ctx, signal_field_names(list(self.rec.signals)))
             self.server = foxglove.start_server(
                 name=f"{self.name}: {self.rec.name}",
                 host=self.host,
@@ -141,14 +144,17 @@ class LiveStreamer:
         """
         self.start()
         if self.wait_for_subscriber:
-            deadline = time.monotonic() + self.wait_for_subscriber
-            while not self._listener.subscribed.is_set() and not self._stop.is_set():
-                if time.monotonic() >= deadline:
-                    break
-                self._listener.subscribed.wait(0.05)
-            if self._listener.subscribed.is_set():
-                self._stop.wait(SUBSCRIBE_GRACE_S)
+            self._wait_subscriber(self.wait_for_subscriber)
         return self.play(iter_messages(self.rec, self.model))
+
+    def _wait_subscriber(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while not self._listener.subscribed.is_set() and not self._stop.is_set():
+            if time.monotonic() >= deadline:
+                break
+            self._listener.subscribed.wait(0.05)
+        if self._listener.subscribed.is_set():
+            self._stop.wait(SUBSCRIBE_GRACE_S)
 
     def play(self, messages: Any) -> int:
         """Send ``(topic, payload, log_time_ns)`` messages paced by their log times.
@@ -226,3 +232,118 @@ def stream_live(
         except KeyboardInterrupt:
             pass
     return live.sent
+
+
+#: Upper bound of the live stream's rate (control steps sent per second of simulated time).
+LIVE_RATE_HZ = 100.0
+
+
+class LiveStep:
+    """``on_step`` callback of :func:`~puma_ismc.episode.run_episode` that streams the episode
+    while it is simulated: every ``ceil(1 / (rate · dt))``-th step (≤ :data:`LIVE_RATE_HZ`) it
+    sends ``/control``, ``/joint_states`` and ``/tf`` of that step, built from the stepper's
+    recorded row (true state, applied τ) and the plan, and waits until the wall clock has run
+    ``t / speed`` since the first step. ``run_episode`` calls :meth:`bind` with the stepper
+    before the loop. The messages are those of the file (:mod:`puma_ismc.logs.messages`)."""
+
+    def __init__(self, streamer: LiveStreamer, speed: float = 1.0, rate: float = LIVE_RATE_HZ):
+        self.live, self.speed, self.rate = streamer, float(speed), rate
+        self.sent = 0
+        self._start: float | None = None
+
+    def bind(self, *, stepper, controller, plan, model, config) -> None:
+        from puma_ismc.logs.messages import TreeTf, _tf_every, robot_description
+        from puma_ismc.logs.schemas import timestamp  # noqa: F401
+
+        self.stepper, self.controller, self.plan, self.m, self.cfg = (
+            stepper, controller, plan, model, config,
+        )  # fmt: skip
+        self.every = _tf_every(config.physics.control_period, self.rate)
+        self.tree = TreeTf(model)
+        self.live.start()
+        self.live._log["/robot_description"](robot_description(model), 0)
+
+    def _row(self, k: int):
+        import dataclasses
+
+        from puma_ismc.episode.recording import finish
+        from puma_ismc.references import Samples
+
+        p, sl = self.plan, slice(k, k + 1)
+        one = dataclasses.replace(
+            p, n=1, t=p.t[sl], ref=Samples(p.ref.pos[sl], p.ref.vel[sl], p.ref.acc[sl]),
+            noise_q=p.noise_q[sl], noise_qd=p.noise_qd[sl], load=p.load[sl],
+            q_ref=p.q_ref[sl], qd_ref=p.qd_ref[sl],
+        )  # fmt: skip
+        get = getattr(self.controller, "signals", None)
+        sig = {k2: np.asarray(v, float)[None] for k2, v in (get() if get else {}).items()}
+        return finish(self.cfg, one, self.m, self.stepper.state[0, sl], self.stepper.tau[0, sl],
+                      sig)  # fmt: skip
+
+    def __call__(self, k: int) -> None:
+        if k % self.every:
+            return
+        from puma_ismc.logs.messages import control_payloads, signal_fields
+
+        rec = self._row(k)
+        t_ns = round(float(rec.arrays["t"][0]) * 1e9)
+        live = self.live
+        now = live.clock()
+        if self._start is None:
+            self._start = now - t_ns / 1e9 / self.speed
+        delay = self._start + t_ns / 1e9 / self.speed - now
+        if delay > 0 and live.wait(delay):
+            return
+        live.server.broadcast_time(t_ns)
+        pos, quat = self.tree.poses(rec.arrays, [0], int(rec.meta["state_spec"]))
+        live._log["/control"](control_payloads(rec.arrays, signal_fields(rec))[0], t_ns)
+        live._log["/joint_states"](self.tree.joint_states([t_ns], rec.arrays, [0])[0], t_ns)
+        live._log["/tf"](self.tree.tf([t_ns], pos, quat)[0], t_ns)
+        self.sent += 3
+
+
+def stream_episode_live(
+    cfg,
+    model: mujoco.MjModel | None = None,
+    *,
+    speed: float = 1.0,
+    port: int = DEFAULT_PORT,
+    wait_for_subscriber: float | None = None,
+    streamer: LiveStreamer | None = None,
+):
+    """Run the episode of ``cfg`` while streaming it live (``--live``), paced at ``speed`` ×
+    real time and decimated to ≤ 100 Hz; returns the :class:`~puma_ismc.episode.Recording`
+    (the same as ``run_episode(cfg, model)``'s: streaming only reads the loop's state)."""
+    from puma_ismc.episode import run_episode
+
+    signals = _signal_names(cfg)
+    live = streamer or LiveStreamer(_Placeholder(cfg, signals), model=model, port=port,
+                                    speed=speed)  # fmt: skip
+    with live:
+        if wait_for_subscriber:
+            live._wait_subscriber(wait_for_subscriber)
+        print(f"Foxglove live stream on {live.ws_url}: open {live.app_url}", flush=True)
+        return run_episode(cfg, model, on_step=LiveStep(live, speed))
+
+
+def _signal_names(cfg) -> list[str]:
+    """The protobuf field names of the signals of ``cfg``'s controller (one dry call)."""
+    from puma_ismc.episode import plan_episode
+    from puma_ismc.episode.runner import make_controller
+    from puma_ismc.logs.protobuf import signal_field_names
+
+    c = make_controller(cfg, plan_episode(cfg))
+    get = getattr(c, "signals", None)
+    if get is None:
+        return []
+    c.reset((3,))
+    z = np.zeros(3)
+    c(0.0, z, z, z, z, z)
+    return signal_field_names(list(get()))
+
+
+class _Placeholder:
+    """What :class:`LiveStreamer` needs of a recording before the episode exists."""
+
+    def __init__(self, cfg, signal_fields: list[str]):
+        self.config, self.name, self.signals = cfg, cfg.name, dict.fromkeys(signal_fields)
