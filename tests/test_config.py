@@ -23,7 +23,7 @@ def test_resolved_config_round_trips_through_toml(tmp_path):
 def test_shipped_configs_load_with_paper_gains(name):
     cfg = load_experiment(CONFIGS / f"{name}.toml")
     scale = 10.0 if name == "task_space" else 1.0
-    eps = {e.controller.name: e.controller.params for e in cfg.episodes()}
+    eps = {e.controller.name: e.controller.params for e in cfg.episodes() if not e.controller.label}
     pd, ismc = eps["pd_gravity"], eps["ismc/sat"]
     assert pd["Kp"] == 500.0 * scale and pd["Kd"] == 100.0 * scale
     assert (ismc["K0"], ismc["K1"], ismc["K2"]) == (60.0 * scale, 50.0 * scale, 200.0 * scale)
@@ -41,7 +41,7 @@ def test_overrides_are_typed():
             "seed=5",
         ],
     )
-    eps = {e.controller.name: e.controller.params for e in cfg.episodes()}
+    eps = {e.controller.name: e.controller.params for e in cfg.episodes() if not e.controller.label}
     assert eps["ismc/sign"]["K0"] == 80.0 and cfg.noise.enabled is False and cfg.seed == 5
     assert eps["pd_gravity"]["gravity_at"] == "reference"  # a bare word is read as a string
     assert parse_override("load.torque=[1, 2, 3]") == (["load", "torque"], [1, 2, 3])

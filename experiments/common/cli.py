@@ -54,10 +54,29 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
     )
     ap.add_argument("--no-mcap", action="store_true", help="skip the MCAP logs and replay.html")
     ap.add_argument(
+        "--log-encoding",
+        choices=("protobuf", "json"),
+        default="protobuf",
+        help="encoding of the MCAP's numeric /control channel (default protobuf)",
+    )
+    ap.add_argument(
+        "--log-format",
+        choices=("foxglove", "ros2"),
+        default="foxglove",
+        help="foxglove (default), or ros2: a ROS 2 bag (cdr) for ros2 bag play and RViz",
+    )
+    ap.add_argument(
         "--live",
         action="store_true",
-        help="stream the headline episode to Foxglove over a WebSocket on 127.0.0.1, paced at "
-        "real time",
+        help="run the headline episode again while streaming it from inside the loop to "
+        "Foxglove (WebSocket on 127.0.0.1, ≤ 100 Hz), paced at real time",
+    )
+    ap.add_argument(
+        "--live-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="pace of --live, × real time (default 1)",
     )
     ap.add_argument(
         "--port", type=int, default=None, help="Meshcat port (default 7000 or next free)"

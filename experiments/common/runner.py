@@ -18,11 +18,12 @@ from experiments.common import outputs
 from experiments.common.cli import make_out, parser
 from experiments.common.notes import RunResult
 from experiments.common.simulation import claim_rows, simulate
-from puma_ismc import live, replay, report
+from puma_ismc import replay, report
 from puma_ismc.config import ConfigError, load_experiment, to_toml
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode import EpisodeAborted, Recording, validate
 from puma_ismc.logs import write_mcap
+from puma_ismc.viewers import live
 
 #: The episode a run's replay shows by default: the paper's controller.
 HEADLINE = "ismc/sat"
@@ -61,6 +62,8 @@ def run_experiment(
     args = ap.parse_args(argv)
     if args.port is not None and not 0 <= args.port <= 65535:
         ap.error(f"--port must be in [0, 65535], got {args.port}")
+    if not (args.live_speed > 0 and args.live_speed < float("inf")):
+        ap.error(f"--live-speed must be a finite number > 0, got {args.live_speed}")
     phases = Phases()
     try:
         overrides = list(args.overrides)
@@ -139,9 +142,10 @@ def run_experiment(
     if not args.no_mcap:
         with phases("mcap"):
             mcaps = [
-                write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text)
+                write_mcap(r, out / f"{r.name}.mcap", model=plant, config_text=config_text,
+                           encoding=args.log_encoding, fmt=args.log_format)
                 for r in recs
-            ]
+            ]  # fmt: skip
         with phases("html"):
             scene = replay.build_replay(head, model=plant)
             html = replay.write_html(scene, out / "replay.html")
@@ -150,8 +154,13 @@ def run_experiment(
             print(f"  {p}")
         print(f"replay of {head.name}: {html}")
     print(phases.line())
-    if args.live:
-        live.stream_live(head, model=plant, wait_for_subscriber=60.0, hold=args.no_serve)
+    if args.live:  # the same episode again (same config and seed: same numbers), streamed live
+        url = f"ws://127.0.0.1:{live.DEFAULT_PORT}"
+        print(f"live: {head.name} at {args.live_speed:g}× real time on {url} (Foxglove: Open "
+              "connection); waiting up to 60 s for it")  # fmt: skip
+        live.stream_episode_live(
+            head.config, plant, speed=args.live_speed, wait_for_subscriber=60.0
+        )
     if not args.no_serve:
         replay.serve_forever(scene or replay.build_replay(head, model=plant), port=args.port)
     return result
