@@ -22,11 +22,19 @@ def task_run(tmp_path_factory):
 def test_task_space_writes_every_output(task_run, capsys):
     result, out = task_run
     names = [r.name for r in result.recordings]
-    assert names == ["circle-pd_gravity", "circle-ismc_sat", "circle-ismc_sign", "circle-ismc_tanh"]
+    paper = ["pd_gravity", "ismc_sat", "ismc_sign", "ismc_tanh"]
+    for start in ("rest", "circle"):  # from rest at q = 0, and on the circle
+        assert [n for n in names if n.startswith(start)][:4] == [f"{start}-{c}" for c in paper]
+    readings = {"ismc_sat_term", "ismc_sat_load_added", "pd_gravity_model_error", "super_twisting",
+                "ismc_boundary_layer"}  # fmt: skip
+    assert readings <= {n.split("-", 1)[1] for n in names}
+    assert not any("~" in n for n in names)  # only the first seed is recorded in full
     for n in names:
         assert (out / f"{n}.npz").exists() and (out / f"{n}.mcap").exists()
     assert (out / "replay.html").stat().st_size > 500_000  # inlined viewer + animation
-    for f in ("report.md", "metrics.json", "run.json", "config.toml", "circle-path.png"):
+    files = ("report.md", "metrics.json", "run.json", "config.toml", "circle-path.png",
+             "circle-psd.png", "rest-phase.png", "rest-sliding.png")  # fmt: skip
+    for f in files:
         assert (out / f).exists(), f
     npz = np.load(out / "circle-ismc_sat.npz")
     for k in ("t", "q", "qd", "q_meas", "qd_meas", "q_ref", "e", "e_meas", "signal.s", "tau_cmd",
