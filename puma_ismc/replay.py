@@ -1,13 +1,15 @@
-"""``python -m puma_ismc.replay EPISODE.mcap``: replay an episode log in Meshcat.
+"""``python -m puma_ismc.replay A.mcap [B.mcap ...]``: replay episode logs in Meshcat, overlaid.
 
-Reads the log (:mod:`puma_ismc.logs`), draws the arm from the MJCF attached to it, animates the
-body poses of ``/tf`` in real time at ≤ 60 frames/s with the reference (green) and actual (red)
-wrist paths, writes ``--html OUT`` (default ``EPISODE.html``), which plays in a browser with no
-server, and — unless ``--no-serve`` — serves the scene at ``http://127.0.0.1:PORT/static/``
-until Ctrl-C. The work is done in :mod:`puma_ismc.viewers`; this module re-exports its library
-entry points::
+Reads each log (:mod:`puma_ismc.logs`) and draws one arm per log, from the MJCF attached to it,
+in its controller's plot colour, all animated from their ``/tf`` poses in real time at ≤ 50
+frames/s under one time slider, with the reference (dark) and each actual (arm colour) wrist
+path. Meshcat's controls show or hide each arm by its episode name. Writes ``--html OUT``
+(default ``EPISODE.html`` for one log, ``replay.html`` next to the first of several), which
+plays in a browser with no server, and — unless ``--no-serve`` — serves the scene at
+``http://127.0.0.1:PORT/static/`` until Ctrl-C. The work is done in :mod:`puma_ismc.viewers`;
+this module re-exports its library entry points::
 
-    scene = replay.build_replay(recording_or_path)  # a Recording, a LoggedEpisode or a path
+    scene = replay.build_replay([rec_a, "b.mcap"])  # Recordings, LoggedEpisodes or paths
     replay.write_html(scene, "out/replay.html")
     replay.serve_forever(scene, port=7000)          # loopback only, until Ctrl-C
 """
@@ -48,9 +50,12 @@ __all__ = [
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m puma_ismc.replay",
-        description="Replay an episode log (.mcap) in Meshcat and write a self-contained HTML.",
+        description="Replay episode logs (.mcap) in Meshcat, one arm each, and write a "
+        "self-contained HTML.",
     )
-    ap.add_argument("episode", type=Path, help="episode log written by puma_ismc.logs")
+    ap.add_argument(
+        "episodes", type=Path, nargs="+", metavar="EPISODE", help="log written by puma_ismc.logs"
+    )
     ap.add_argument("--no-serve", action="store_true", help="write the HTML and exit")
     ap.add_argument(
         "--port",
@@ -58,7 +63,12 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help=f"HTTP port on 127.0.0.1 (default {DEFAULT_PORT}, or the next free one; 0: any)",
     )
-    ap.add_argument("--html", type=Path, default=None, help="output page (default EPISODE.html)")
+    ap.add_argument(
+        "--html",
+        type=Path,
+        default=None,
+        help="output page (default EPISODE.html; for several logs replay.html beside the first)",
+    )
     ap.add_argument("--fps", type=float, default=DEFAULT_FPS, help=f"≤ {MAX_FPS:g} frames/s")
     ap.add_argument(
         "--partial", action="store_true", help="replay the complete part of a truncated log"
@@ -68,23 +78,31 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--fps must be in (0, {MAX_FPS:g}], got {args.fps}")
     if args.port is not None and not 0 <= args.port <= 65535:
         ap.error(f"--port must be in [0, 65535], got {args.port}")
+    first = args.episodes[0]
+    default_html = (
+        first.with_suffix(".html") if len(args.episodes) == 1 else first.parent / "replay.html"
+    )
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ep = read_episode(args.episode)
-        for w in caught:
-            print(f"warning: {w.message}", file=sys.stderr)
-        if not ep.complete and not args.partial:
-            raise LogError(
-                f"{args.episode}: the log is incomplete (truncated or its writer failed); "
-                "pass --partial to replay what it holds, or repair it with `pymcap-cli recover`"
-            )
-        rs = build_replay(ep, fps=args.fps)
-        out = write_html(rs, args.html or args.episode.with_suffix(".html"))
+        eps = []
+        for path in args.episodes:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                ep = read_episode(path)
+            for w in caught:
+                print(f"warning: {w.message}", file=sys.stderr)
+            if not ep.complete and not args.partial:
+                raise LogError(
+                    f"{path}: the log is incomplete (truncated or its writer failed); pass "
+                    "--partial to replay what it holds, or repair it with `pymcap-cli recover`"
+                )
+            eps.append(ep)
+        rs = build_replay(eps, fps=args.fps)
+        out = write_html(rs, args.html or default_html)
     except (LogError, ReplayError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {out} ({os.path.getsize(out) / 1e6:.1f} MB, {len(rs.times)} frames)")
+    arms = ", ".join(a.name for a in rs.arms)
+    print(f"wrote {out} ({os.path.getsize(out) / 1e6:.1f} MB, {len(rs.times)} frames; {arms})")
     if args.no_serve:
         return 0
     try:

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from puma_ismc import logs, replay
-from puma_ismc.config import EpisodeConfig, ReferenceConfig
+from puma_ismc.config import ControllerConfig, EpisodeConfig, ReferenceConfig
 from puma_ismc.episode import prepare_plant, run_episode
 from puma_ismc.exceptions import ReplayError
 from puma_ismc.viewers import geometry
 from puma_ismc.viewers.html import SceneRecorder, write_html
-from puma_ismc.viewers.meshcat_draw import ROOT, body_path, draw, meshcat
-from puma_ismc.viewers.replay_scene import build_replay
+from puma_ismc.viewers.meshcat_draw import ROOT, body_path, draw, fixed_bodies, meshcat
+from puma_ismc.viewers.replay_scene import PALETTE, arm_colors, build_replay
 from puma_ismc.viewers.server import DEFAULT_PORT, MeshcatServer, serve
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -158,7 +158,8 @@ def test_static_html_is_self_contained(rs, tmp_path):
     assert 0.8e6 < len(html) < 5e6
     rec = SceneRecorder()
     draw(meshcat.Visualizer(window=rec), rs)
-    assert rec.tree["meshcat"][ROOT]["bodies"]["link2"]["upper_arm"].object is not None
+    arm = rec.tree["meshcat"][ROOT]["arms"][rs.arms[0].name]
+    assert arm["bodies"]["link2"]["upper_arm"].object is not None
     assert rec.tree.animation is not None
 
 
@@ -340,13 +341,13 @@ POSE_JS = """(path) => {
   if (!node || !node.object) return null;
   return [node.object.position.toArray(), node.object.quaternion.toArray()];
 }"""
-LOADED_JS = """(names) => typeof viewer !== 'undefined' && viewer.animator.actions.length > 0
-  && names.every(n => viewer.scene_tree.find(['meshcat', 'puma', 'bodies', n])
-                            .object.children.length > 0)"""
-# positions relative to the /meshcat node (three.js is y-up; meshcat turns its root to z-up)
+LOADED_JS = """(paths) => typeof viewer !== 'undefined' && viewer.animator.actions.length > 0
+  && paths.every(p => viewer.scene_tree.find(p).object.children.length > 0)"""
+# positions in the world frame: relative to /meshcat/puma (three.js is y-up; meshcat turns its
+# root to z-up, and the replay shifts /meshcat/puma so that the camera's target is at the origin)
 WORLD_JS = """(paths) => {
   viewer.scene.updateMatrixWorld(true);
-  const inv = viewer.scene_tree.find(['meshcat']).object.matrixWorld.clone().invert();
+  const inv = viewer.scene_tree.find(['meshcat', 'puma']).object.matrixWorld.clone().invert();
   return paths.map(p => {
     const e = inv.clone().multiply(viewer.scene_tree.find(p).object.matrixWorld).elements;
     return [e[12], e[13], e[14]];
@@ -366,36 +367,67 @@ def browser():
         b.close()
 
 
-def check_page(browser, url: str, rec, rs) -> None:
+def check_page(browser, url: str, recs, rs) -> None:
+    """One arm per recording of ``recs``: each animates, and at a seeked frame every geom of
+    every arm is where MuJoCo puts it; the grid lies at z = 0 and the start view frames the
+    arms."""
+    recs = recs if isinstance(recs, list) else [recs]
+    assert len(rs.arms) == len(recs)
     page = browser.new_page(viewport={"width": 640, "height": 480})
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     try:
         page.goto(url)
-        page.wait_for_function(LOADED_JS, arg=list(LINKS), timeout=20_000)
-        paths = [["meshcat", *body_path(b)] for b in LINKS]
-        first = [page.evaluate(POSE_JS, p) for p in paths]
+        arms = [a.name for a in rs.arms]
+        body_paths = [["meshcat", *body_path(a, b)] for a in arms for b in LINKS]
+        page.wait_for_function(LOADED_JS, arg=body_paths, timeout=20_000)
+        drawn = page.evaluate(ARMS_JS)
+        assert sorted(drawn) == sorted(arms)  # as many arms as episodes, by name
+        first = [page.evaluate(POSE_JS, p) for p in body_paths]
         page.wait_for_timeout(600)
-        second = [page.evaluate(POSE_JS, p) for p in paths]
+        second = [page.evaluate(POSE_JS, p) for p in body_paths]
         assert all(x is not None for x in first + second)
         for (p1, q1), (p2, q2) in zip(first, second, strict=True):
             change = np.abs(np.subtract(p1, p2)).max() + np.abs(np.subtract(q1, q2)).max()
-            assert change > 1e-3, (p1, q1, p2, q2)  # the animation runs
+            assert change > 1e-3, (p1, q1, p2, q2)  # every arm's animation runs
         # pause, seek to frame k and compare every geom's world position with MuJoCo's
         k = 37
         page.evaluate(f"() => {{ viewer.animator.pause(); viewer.animator.seek({rs.times[k]}); }}")
-        m = prepare_plant(rec.config)
-        d = mujoco.MjData(m)
-        row = int(round(rs.times[k] / rec.dt))
-        mujoco.mj_setState(m, d, rec.state[row], rec.meta["state_spec"])
-        mujoco.mj_kinematics(m, d)
-        moving = [g for g in rs.geoms if g.body in LINKS]
-        got = page.evaluate(WORLD_JS, [["meshcat", *body_path(g.body), g.name] for g in moving])
-        want = [d.geom_xpos[m.geom(g.name).id] for g in moving]
-        np.testing.assert_allclose(got, want, atol=1e-4)
+        for rec, arm in zip(recs, rs.arms, strict=True):
+            m = prepare_plant(rec.config)
+            d = mujoco.MjData(m)
+            row = int(round(rs.times[k] / rec.dt))
+            mujoco.mj_setState(m, d, rec.state[row], rec.meta["state_spec"])
+            mujoco.mj_kinematics(m, d)
+            moving = [g for g in arm.geoms if g.body in LINKS]
+            paths = [["meshcat", *body_path(arm.name, g.body), g.name] for g in moving]
+            got = page.evaluate(WORLD_JS, paths)
+            want = [d.geom_xpos[m.geom(g.name).id] for g in moving]
+            np.testing.assert_allclose(got, want, atol=1e-4)
+        [grid, axes] = page.evaluate(WORLD_JS, [["Grid", "<object>"], ["Axes", "<object>"]])
+        assert abs(grid[2]) < 2e-3 and np.allclose(axes, 0, atol=1e-9)  # on the floor; origin
+        # the start view: every body origin of frame 0 inside the view, spanning a good part
+        page.evaluate("() => viewer.animator.seek(0)")
+        ends = [["meshcat", *body_path(a, b)] for a in arms for b in ("link1", "link3", "link6")]
+        ndc = np.array(page.evaluate(NDC_JS, ends))
+        assert np.abs(ndc).max() < 1.0, ndc
+        assert np.ptp(ndc, axis=0).max() > 0.4, ndc  # over a fifth of the view's width/height
         assert errors == []
     finally:
         page.close()
+
+
+ARMS_JS = "() => Object.keys(viewer.scene_tree.find(['meshcat', 'puma', 'arms']).children)"
+# normalised device coordinates (x, y in [-1, 1] on screen) of nodes' origins
+NDC_JS = """(paths) => {
+  viewer.scene.updateMatrixWorld(true);
+  viewer.camera.updateMatrixWorld(true);
+  return paths.map(p => {
+    const v = new viewer.camera.position.constructor();
+    v.setFromMatrixPosition(viewer.scene_tree.find(p).object.matrixWorld).project(viewer.camera);
+    return [v.x, v.y];
+  });
+}"""
 
 
 @pytest.mark.browser
@@ -409,3 +441,160 @@ def test_static_html_animates_in_chromium(browser, rec, rs, tmp_path):
     t0 = time.monotonic()
     check_page(browser, page.resolve().as_uri(), rec, rs)
     assert time.monotonic() - t0 < 30
+
+
+# ----------------------------------------------------------------------------- overlay
+
+OVERLAY = ("pd_gravity", "ismc/sat", "computed_torque")
+
+
+@pytest.fixture(scope="module")
+def recs():
+    """2 s sinusoids, one per controller of :data:`OVERLAY`."""
+    out = []
+    for name in OVERLAY:
+        cfg = EpisodeConfig(
+            name=f"sine-{name.replace('/', '_')}",
+            duration=2.0,
+            reference=ReferenceConfig(kind="sinusoid", omega=3.0),
+            controller=ControllerConfig(name=name),
+        )
+        out.append(run_episode(cfg))
+    return out
+
+
+@pytest.fixture(scope="module")
+def mcaps(recs, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("overlay")
+    return [logs.write_mcap(r, folder / f"{r.name}.mcap") for r in recs]
+
+
+@pytest.fixture(scope="module")
+def overlay(mcaps):
+    return build_replay(mcaps)
+
+
+def test_overlay_has_one_arm_per_episode_in_its_plot_colour(recs, mcaps, overlay):
+    from matplotlib.colors import to_rgb
+
+    from puma_ismc.figures import resolve_for
+
+    assert [a.name for a in overlay.arms] == [r.name for r in recs]
+    assert [a.controller for a in overlay.arms] == list(OVERLAY)
+    assert [a.color for a in overlay.arms] == [to_rgb(resolve_for(r).style["color"]) for r in recs]
+    assert [a.label for a in overlay.arms] == [resolve_for(r).label for r in recs]
+    assert overlay.fps == 50.0 and len(overlay.times) == 100
+    mixed = build_replay([recs[0], mcaps[1], logs.read_episode(mcaps[2])])
+    for a, b, rec in zip(overlay.arms, mixed.arms, recs, strict=True):
+        single = build_replay(rec)
+        np.testing.assert_array_equal(a.positions, single.positions)
+        np.testing.assert_array_equal(b.positions, single.positions)
+        np.testing.assert_array_equal(a.path, single.path)
+        assert a.color == b.color
+    # the arms' own paths differ (different controllers); the reference is shared
+    assert not np.array_equal(overlay.arms[0].path, overlay.arms[1].path)
+    np.testing.assert_array_equal(overlay.arms[0].reference_path, overlay.arms[2].reference_path)
+
+
+def test_overlay_tree_and_shared_reference(overlay):
+    rec = SceneRecorder()
+    draw(meshcat.Visualizer(window=rec), overlay)
+    root = rec.tree["meshcat"][ROOT]
+    assert sorted(root["arms"]) == sorted(a.name for a in overlay.arms)
+    for a in overlay.arms:
+        assert root["arms"][a.name]["bodies"]["link3"]["forearm"].object is not None
+        assert root["arms"][a.name]["path"].object is not None
+        assert "reference" not in root["arms"][a.name]  # drawn once
+    assert root["fixed"]["base"]["pedestal"].object is not None  # the pedestal, once
+    assert root["reference"].object is not None and root["world"]["floor"].object is not None
+    assert fixed_bodies(overlay) == {"base"}
+
+
+def test_colours_of_logs_and_fallbacks(mcaps):
+    import dataclasses
+    import json
+
+    from matplotlib.colors import to_rgb
+
+    ep = logs.read_episode(mcaps[0])
+    meta = {k: dict(v) for k, v in ep.metadata.items()}
+    cfg = json.loads(meta["puma_ismc.episode"]["config"])
+    cfg["controller"]["name"] = "no_such_module_xyz:Controller"  # a user's, not importable here
+    meta["puma_ismc.episode"]["config"] = json.dumps(cfg)
+    alien = dataclasses.replace(ep, metadata=meta)
+    rs = build_replay([ep, alien, ep])
+    assert rs.arms[1].controller == rs.arms[1].label == "no_such_module_xyz:Controller"
+    assert [a.name for a in rs.arms] == [ep.name, ep.name + "-2", ep.name + "-3"]
+    colors = [a.color for a in rs.arms]
+    assert len(set(colors)) == 3  # a repeated or missing plot colour takes a palette colour
+    assert arm_colors(["tab:red", "not a colour", None]) == [
+        to_rgb("tab:red"),
+        to_rgb(PALETTE[0]),
+        to_rgb(PALETTE[2]),
+    ]
+
+
+def test_single_episode_stays_accepted(rec, rs):
+    assert len(rs.arms) == 1 and rs.name == rec.name
+    assert rs.positions is rs.arms[0].positions and rs.bodies == rs.arms[0].bodies
+    with pytest.raises(ReplayError, match="no episodes"):
+        build_replay([])
+
+
+def test_cli_overlays_several_logs(mcaps, capsys):
+    assert replay.main([str(p) for p in mcaps] + ["--no-serve"]) == 0
+    out = mcaps[0].parent / "replay.html"
+    assert out.exists()
+    printed = capsys.readouterr().out
+    assert all(p.stem in printed for p in mcaps)
+
+
+@pytest.mark.browser
+def test_static_overlay_animates_in_chromium(browser, recs, overlay, tmp_path):
+    page = write_html(overlay, tmp_path / "overlay.html")
+    check_page(browser, page.resolve().as_uri(), recs, overlay)
+
+
+@pytest.mark.browser
+def test_served_overlay_animates_in_chromium(browser, recs, overlay):
+    with serve(overlay, port=0) as srv:
+        check_page(browser, srv.web_url, recs, overlay)
+
+
+@pytest.mark.browser
+def test_screenshot_of_the_overlay(browser, overlay, tmp_path):
+    from PIL import Image
+
+    from puma_ismc.viewers.screenshot import screenshot
+
+    page = write_html(overlay, tmp_path / "overlay.html")
+    png = screenshot(page, tmp_path / "shot.png", time=0.5, width=800, height=500, browser=browser)
+    img = Image.open(png)
+    assert img.size == (800, 500) and png.stat().st_size < 300e3
+    colours = np.asarray(img.convert("RGB")).reshape(-1, 3).astype(float) / 255
+    seen = []
+    for a in overlay.arms:  # pixels of an arm's hue (lit: scaled, not shifted)
+        hue = np.asarray(a.color) / np.linalg.norm(a.color)
+        cos = colours @ hue / np.maximum(np.linalg.norm(colours, axis=1), 1e-9)
+        seen.append(int((cos > 0.995).sum()))
+    assert sum(n > 50 for n in seen) >= 2, seen  # arms that track alike may hide each other
+
+
+@pytest.mark.slow
+def test_html_of_four_arms_over_ten_seconds_is_at_most_3_mb(tmp_path):
+    names = ("pd_gravity", "ismc/sat", "ismc/sign", "computed_torque")
+    recs4 = [
+        run_episode(
+            EpisodeConfig(
+                name=n.replace("/", "_"),
+                duration=10.0,
+                reference=ReferenceConfig(kind="sinusoid"),
+                controller=ControllerConfig(name=n),
+            )
+        )
+        for n in names
+    ]
+    rs4 = build_replay(recs4)
+    assert len(rs4.arms) == 4 and rs4.fps <= 50.0 and len(rs4.times) == 500
+    size = write_html(rs4, tmp_path / "four.html").stat().st_size
+    assert size <= 3e6, size

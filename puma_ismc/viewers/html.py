@@ -7,18 +7,16 @@ commands build, and renders it with the Meshcat viewer inlined (:func:`static_ht
 from __future__ import annotations
 
 import base64
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import umsgpack
 
-from puma_ismc.episode import Recording
 from puma_ismc.exceptions import ReplayError
-from puma_ismc.logs import LoggedEpisode
 from puma_ismc.viewers._meshcat import SceneTree, find_node, meshcat, walk
 from puma_ismc.viewers.meshcat_draw import draw
-from puma_ismc.viewers.replay_scene import ReplayScene, build_replay
+from puma_ismc.viewers.replay_scene import ReplayScene, Source, build_replay
 
 
 class SceneRecorder:
@@ -107,17 +105,16 @@ function run(b64) {{
 
 
 def static_html(rs: ReplayScene) -> str:
-    """The replay as one HTML page (the Meshcat viewer inlined, ~1 MB + the animation)."""
+    """The replay as one HTML page: the Meshcat viewer inlined (0.85 MB) and the scene, about
+    0.17 MB per arm for 10 s at 50 frames/s (animation tracks as float32, wrist path)."""
     rec = SceneRecorder(title=f"{rs.name} – puma_ismc replay")
     draw(meshcat.Visualizer(window=rec), rs)
     return rec.get_scene()
 
 
-def write_html(
-    source: ReplayScene | Recording | LoggedEpisode | str | Path, path: str | Path
-) -> Path:
-    """Write the self-contained replay page of ``source`` (a scene or anything
-    :func:`build_replay` takes) to ``path``; returns the path."""
+def write_html(source: ReplayScene | Source | Sequence[Source], path: str | Path) -> Path:
+    """Write the self-contained replay page of ``source`` (a scene, or anything
+    :func:`build_replay` takes: one episode or a list of them) to ``path``; returns the path."""
     rs = source if isinstance(source, ReplayScene) else build_replay(source)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,12 +1,17 @@
-"""What a Meshcat replay shows (:class:`ReplayScene`), built from a recording or a log.
+"""What a Meshcat replay shows (:class:`ReplayScene`): one arm per episode, built from
+recordings or logs.
 
-:func:`build_replay` takes a :class:`~puma_ismc.episode.Recording` (body poses replayed from its
-MuJoCo states), a :class:`~puma_ismc.logs.LoggedEpisode` or an ``.mcap`` path (poses from
-``/tf``, geometry from the attached MJCF), and samples the poses at ≤ :data:`MAX_FPS` frames/s.
+:func:`build_replay` takes one or several :class:`~puma_ismc.episode.Recording` (body poses
+replayed from their MuJoCo states), :class:`~puma_ismc.logs.LoggedEpisode` or ``.mcap`` paths
+(poses from ``/tf``, geometry from the attached MJCF) and samples every episode's poses on one
+time axis at ≤ :data:`MAX_FPS` frames/s. Each arm (:class:`ArmReplay`) carries its controller's
+label and plot colour (:func:`arm_colors`).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,34 +23,82 @@ from puma_ismc.exceptions import ReplayError
 from puma_ismc.logs import LoggedEpisode, read_episode
 from puma_ismc.viewers import geometry
 
-#: Animation frame rate cap, frames/s (long, dense animations stall the viewer).
-MAX_FPS = 60.0
+#: Animation frame rate cap, frames/s (long, dense animations stall the viewer and the page).
+MAX_FPS = 50.0
 DEFAULT_FPS = 50.0
+#: Colours (matplotlib names) for arms whose controller has no plot colour, or one that an
+#: earlier arm of the scene already has.
+PALETTE = (
+    "tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
+    "tab:olive", "tab:cyan", "tab:gray",
+)  # fmt: skip
+
+Source = Recording | LoggedEpisode | str | Path
+
+
+@dataclass
+class ArmReplay:
+    """One episode's arm; world frame (z up), m, quaternions (w, x, y, z).
+
+    Frame ``k`` of the scene's animation shows ``positions[k]``, ``quaternions[k]`` (one row per
+    body of ``bodies``) for ``k`` < ``len(positions)``; a shorter episode holds its last pose.
+    ``geoms`` are in their body frames (:func:`~puma_ismc.viewers.geometry.primitives`).
+    """
+
+    name: str  #: episode name, unique in the scene (the Meshcat node of this arm)
+    controller: str  #: controller name as configured, e.g. "ismc/sat"
+    label: str  #: controller label, e.g. "ISMC, sat(s/φ)"
+    color: tuple[float, float, float]  #: RGB in [0, 1]
+    geoms: list[geometry.VisualGeom]
+    bodies: tuple[str, ...]
+    positions: np.ndarray  #: (n, nbody, 3) m
+    quaternions: np.ndarray  #: (n, nbody, 4) (w, x, y, z)
+    reference_path: np.ndarray  #: (p, 3) m, world frame
+    path: np.ndarray  #: (p, 3) m, world frame: the wrist's actual path
 
 
 @dataclass
 class ReplayScene:
-    """What a replay draws; world frame (z up), m, quaternions (w, x, y, z).
+    """What a replay draws: every arm of ``arms`` on one time axis.
 
-    Frame ``k`` of the animation shows ``positions[k]``, ``quaternions[k]`` (one row per body of
-    ``bodies``) at episode time ``times[k]`` = k / ``fps`` s (the nearest recorded pose).
-    ``geoms`` are in their body frames (:func:`~puma_ismc.viewers.geometry.primitives` draws them).
+    Frame ``k`` is at episode time ``times[k]`` = k / ``fps`` s (each arm shows its nearest
+    recorded pose). ``geoms``, ``bodies``, ``positions``, ``quaternions``, ``reference_path`` and
+    ``path`` are those of the first arm (the only one for a single episode).
     """
 
     name: str
-    geoms: list[geometry.VisualGeom]
-    bodies: tuple[str, ...]
     fps: float
     times: np.ndarray  #: (n,) s
-    positions: np.ndarray  #: (n, nbody, 3) m
-    quaternions: np.ndarray  #: (n, nbody, 4) (w, x, y, z)
-    reference_path: np.ndarray  #: (p, 3) m, world frame
-    path: np.ndarray  #: (p, 3) m, world frame
+    arms: list[ArmReplay]
 
     @property
     def duration(self) -> float:
         """Length of the animation, s."""
         return float(self.times[-1]) if len(self.times) else 0.0
+
+    @property
+    def geoms(self) -> list[geometry.VisualGeom]:
+        return self.arms[0].geoms
+
+    @property
+    def bodies(self) -> tuple[str, ...]:
+        return self.arms[0].bodies
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.arms[0].positions
+
+    @property
+    def quaternions(self) -> np.ndarray:
+        return self.arms[0].quaternions
+
+    @property
+    def reference_path(self) -> np.ndarray:
+        return self.arms[0].reference_path
+
+    @property
+    def path(self) -> np.ndarray:
+        return self.arms[0].path
 
 
 def _frame_times(t_end: float, fps: float) -> np.ndarray:
@@ -61,61 +114,141 @@ def _nearest(times: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return np.where(targets - times[left] <= times[right] - targets, left, right)
 
 
+def _pose_times(src: Recording | LoggedEpisode) -> np.ndarray:
+    """Times (s, from 0) of the poses a source can show."""
+    if isinstance(src, Recording):
+        t = np.asarray(src.arrays["t"], float)
+        if len(t) == 0:
+            raise ReplayError(f"episode {src.name!r} has no rows")
+    else:
+        t = np.asarray(src.tf.times, float)
+        if len(t) == 0:
+            raise ReplayError(f"{src.path}: no /tf messages to animate")
+    return t - t[0]
+
+
+def controller_of(src: Recording | LoggedEpisode) -> tuple[str, str, str | None]:
+    """(name, label, matplotlib colour or None) of a source's controller.
+
+    A recording's comes from :func:`puma_ismc.figures.resolve_for`; a log's from the controller
+    name in its config, resolved by :func:`puma_ismc.controllers.resolve` (None, and the name as
+    label, when it cannot be: e.g. a user's class that is not importable here).
+    """
+    if isinstance(src, Recording):
+        from puma_ismc.figures import resolve_for
+
+        spec = resolve_for(src)
+        return src.config.controller.name, spec.label, spec.style.get("color")
+    name = str((src.config.get("controller") or {}).get("name") or src.name)
+    try:
+        from puma_ismc.controllers import resolve
+
+        spec = resolve(name)
+    except Exception:  # an unknown or unimportable controller: palette colour
+        return name, name, None
+    return name, spec.label, spec.style.get("color")
+
+
+def arm_colors(wanted: Sequence[str | None]) -> list[tuple[float, float, float]]:
+    """RGB in [0, 1] for each arm: its controller's plot colour (a matplotlib colour), else —
+    none, not a colour, or one an earlier arm has — the first free colour of :data:`PALETTE`."""
+    from matplotlib.colors import to_rgb
+
+    out: list[tuple[float, float, float]] = []
+    for c in wanted:
+        rgb = None
+        with contextlib.suppress(ValueError):
+            rgb = tuple(float(v) for v in to_rgb(c)) if c is not None else None
+        if rgb is None or rgb in out:
+            free = [p for p in map(to_rgb, PALETTE) if p not in out]
+            rgb = free[0] if free else to_rgb(PALETTE[len(out) % len(PALETTE)])
+        out.append(rgb)
+    return out
+
+
+def _unique(names: Sequence[str]) -> list[str]:
+    """Meshcat node names: "/" (a path separator) replaced, repeats suffixed ``-2``, ``-3``…"""
+    out: list[str] = []
+    for n in names:
+        base = n.replace("/", "_") or "episode"
+        name, i = base, 2
+        while name in out:
+            name, i = f"{base}-{i}", i + 1
+        out.append(name)
+    return out
+
+
+def _poses(
+    src: Recording | LoggedEpisode, m: mujoco.MjModel, times: np.ndarray
+) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    rows = _nearest(_pose_times(src), times)
+    if isinstance(src, Recording):
+        if "state" in src.arrays:
+            spec = int(src.meta.get("state_spec", STATE_SPEC))
+            pos, quat = geometry.body_poses(m, src.arrays["state"], spec, rows)
+        else:
+            qpos_spec = int(mujoco.mjtState.mjSTATE_QPOS)
+            pos, quat = geometry.body_poses(m, src.arrays["q"], qpos_spec, rows)
+        return tuple(geometry.body_names(m)), pos, quat
+    tf = src.tf
+    return tuple(tf.frames), tf.positions[rows], tf.quaternions[rows]
+
+
 def build_replay(
-    source: Recording | LoggedEpisode | str | Path,
+    episodes: Source | Sequence[Source],
     *,
     model: mujoco.MjModel | None = None,
     fps: float = DEFAULT_FPS,
 ) -> ReplayScene:
-    """The replay of a recording (poses replayed from its MuJoCo states), of a read log, or of
-    an ``.mcap`` path (poses from ``/tf``, geometry from the attached MJCF).
+    """The replay of one or several episodes, one arm each, on one time axis: recordings (poses
+    replayed from their MuJoCo states), read logs or ``.mcap`` paths (poses from ``/tf``, the
+    plant from the attached MJCF).
 
-    ``model`` overrides the plant. ``fps`` is capped at :data:`MAX_FPS` and at the rate of the
-    poses in the source. Raises :class:`~puma_ismc.logs.LogError` for an unreadable file.
+    ``model`` overrides every episode's plant. ``fps`` is capped at :data:`MAX_FPS` and at the
+    rate of the poses of every source. Raises :class:`~puma_ismc.logs.LogError` for an
+    unreadable file, :class:`ReplayError` for an empty one or no episodes.
     """
     if not 0 < fps <= MAX_FPS:
         raise ReplayError(f"fps = {fps}: must be in (0, {MAX_FPS:g}]")
-    if isinstance(source, str | Path):
-        source = read_episode(source)
-    if isinstance(source, Recording):
-        rec = source
-        m = model if model is not None else prepare_plant(rec.config)
-        t = np.asarray(rec.arrays["t"], float)
-        if len(t) == 0:
-            raise ReplayError(f"episode {rec.name!r} has no rows")
-        dt = float(t[1] - t[0]) if len(t) > 1 else rec.config.physics.control_period
-        fps = min(fps, 1.0 / dt)
-        times = _frame_times(float(t[-1] - t[0]), fps)
-        rows = _nearest(t - t[0], times)
-        if "state" in rec.arrays:
-            spec = int(rec.meta.get("state_spec", STATE_SPEC))
-            pos, quat = geometry.body_poses(m, rec.arrays["state"], spec, rows)
+    if isinstance(episodes, Recording | LoggedEpisode | str | Path):
+        episodes = [episodes]
+    sources: list[Recording | LoggedEpisode] = []
+    for s in episodes:
+        s = read_episode(s) if isinstance(s, str | Path) else s
+        if not isinstance(s, Recording | LoggedEpisode):
+            raise TypeError(f"cannot replay a {type(s).__name__}")
+        sources.append(s)
+    if not sources:
+        raise ReplayError("no episodes to replay")
+    for s in sources:
+        t = _pose_times(s)
+        if len(t) > 1:
+            fps = min(fps, 1.0 / float(np.median(np.diff(t))))
+    controllers = [controller_of(s) for s in sources]
+    colors = arm_colors([c[2] for c in controllers])
+    arms: list[ArmReplay] = []
+    for s, name, (ctrl, label, _), rgb in zip(
+        sources, _unique([s.name for s in sources]), controllers, colors, strict=True
+    ):
+        if model is not None:
+            m = model
         else:
-            qpos_spec = int(mujoco.mjtState.mjSTATE_QPOS)
-            pos, quat = geometry.body_poses(m, rec.arrays["q"], qpos_spec, rows)
-        bodies, arrays, name = tuple(geometry.body_names(m)), rec.arrays, rec.name
-    elif isinstance(source, LoggedEpisode):
-        ep = source
-        m = model if model is not None else ep.model()
-        tf = ep.tf
-        if len(tf.times) == 0:
-            raise ReplayError(f"{ep.path}: no /tf messages to animate")
-        if len(tf.times) > 1:
-            fps = min(fps, 1.0 / float(np.median(np.diff(tf.times))))
-        times = _frame_times(float(tf.times[-1] - tf.times[0]), fps)
-        idx = _nearest(tf.times - tf.times[0], times)
-        pos, quat = tf.positions[idx], tf.quaternions[idx]
-        bodies, arrays, name = tf.frames, ep.arrays, ep.name
-    else:
-        raise TypeError(f"cannot replay a {type(source).__name__}")
-    return ReplayScene(
-        name=name,
-        geoms=geometry.visual_geoms(m),
-        bodies=tuple(bodies),
-        fps=float(fps),
-        times=times,
-        positions=np.asarray(pos, float),
-        quaternions=np.asarray(quat, float),
-        reference_path=geometry.world_path(m, arrays["x_ref"]),
-        path=geometry.world_path(m, arrays["x"]),
-    )
+            m = prepare_plant(s.config) if isinstance(s, Recording) else s.model()
+        bodies, pos, quat = _poses(s, m, _frame_times(float(_pose_times(s)[-1]), fps))
+        arms.append(
+            ArmReplay(
+                name=name,
+                controller=ctrl,
+                label=label,
+                color=rgb,
+                geoms=geometry.visual_geoms(m),
+                bodies=bodies,
+                positions=np.asarray(pos, float),
+                quaternions=np.asarray(quat, float),
+                reference_path=geometry.world_path(m, s.arrays["x_ref"]),
+                path=geometry.world_path(m, s.arrays["x"]),
+            )
+        )
+    n = max(len(a.positions) for a in arms)
+    title = arms[0].name if len(arms) == 1 else f"{len(arms)} episodes"
+    return ReplayScene(name=title, fps=float(fps), times=np.arange(n) / fps, arms=arms)
