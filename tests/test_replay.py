@@ -383,13 +383,22 @@ def check_page(browser, url: str, recs, rs) -> None:
         page.wait_for_function(LOADED_JS, arg=body_paths, timeout=20_000)
         drawn = page.evaluate(ARMS_JS)
         assert sorted(drawn) == sorted(arms)  # as many arms as episodes, by name
+        page.evaluate("() => { viewer.animator.reset(); viewer.animator.play(); }")  # from t = 0
         first = [page.evaluate(POSE_JS, p) for p in body_paths]
-        page.wait_for_timeout(600)
-        second = [page.evaluate(POSE_JS, p) for p in body_paths]
-        assert all(x is not None for x in first + second)
-        for (p1, q1), (p2, q2) in zip(first, second, strict=True):
-            change = np.abs(np.subtract(p1, p2)).max() + np.abs(np.subtract(q1, q2)).max()
-            assert change > 1e-3, (p1, q1, p2, q2)  # every arm's animation runs
+
+        def changes() -> list[float]:
+            second = [page.evaluate(POSE_JS, p) for p in body_paths]
+            assert all(x is not None for x in first + second)
+            return [
+                np.abs(np.subtract(p1, p2)).max() + np.abs(np.subtract(q1, q2)).max()
+                for (p1, q1), (p2, q2) in zip(first, second, strict=True)
+            ]
+
+        for _ in range(50):  # poll: a loaded machine renders slowly
+            page.wait_for_timeout(100)
+            if min(changes()) > 1e-3:
+                break
+        assert min(changes()) > 1e-3, changes()  # every arm's animation runs
         # pause, seek to frame k and compare every geom's world position with MuJoCo's
         k = 37
         page.evaluate(f"() => {{ viewer.animator.pause(); viewer.animator.seek({rs.times[k]}); }}")

@@ -45,7 +45,7 @@ FILL = 0.9
 #: Half the thickness (m) allowed round each body origin when framing the arms.
 MARGIN = 0.12
 #: Direction from the camera's target to the camera at the start (world frame, normalised).
-VIEW_DIRECTION = (0.55, -1.2, 0.5)
+VIEW_DIRECTION = (-0.3, -1.2, 0.45)
 #: Meshcat's XY grid is drawn this far (m) above z = 0, so that it shows on the floor's top face.
 GRID_LIFT = 1e-3
 _FLOAT32 = 0x17  # meshcat's msgpack extension code for a Float32Array
