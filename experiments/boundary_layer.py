@@ -21,8 +21,8 @@ import numpy as np
 from experiments.common import CONFIG_DIR, default_out, json_safe
 from puma_ismc.config import ConfigError, load_experiment, resolve_controllers
 from puma_ismc.episode import run_batch
-from puma_ismc.metrics import compute, largest
-from puma_ismc.report import ZERO_ERROR, markdown_table, text_table
+from puma_ismc.metrics import ZERO_ERROR, compute, largest
+from puma_ismc.report import markdown_table, text_table
 
 
 def _fmt(v: float) -> str:
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         exp = load_experiment(CONFIG_DIR / f"{name}.toml")
         base = exp.episodes()[0]
-        (_, sat), (_, sign) = resolve_controllers(
+        (_, sat, _), (_, sign, _) = resolve_controllers(
             ("ismc/sat", "ismc/sign"), exp.controller, exp.space
         )
     except ConfigError as exc:  # pragma: no cover - the shipped configs are tested
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append([
             "sgn(s)" if rec.name == "sign" else f"sat(s/{rec.config.controller.params['phi']:g})",
             f"{pre * scale:.3g} {unit}", f"{post * scale:.3g} {unit}",
-            _fmt(largest(m["overshoot_pct"])), f"{largest(m['chattering_Nm']):.3g}",
+            _fmt(largest(m["overshoot_pct"])), f"{m['chattering']['rms_dtau']:.3g}",
             "yes" if ok else "no",
         ])  # fmt: skip
         data[rec.name] = m

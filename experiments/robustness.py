@@ -64,7 +64,7 @@ class RobustnessConfig:
         ctrls = resolve_controllers(self.controllers, self.controller, self.episode.space)
         return [
             episode_for(dataclasses.replace(self.episode, controller=c), slug, d)
-            for slug, c in ctrls
+            for slug, c, _ in ctrls
             for d in ds
         ]
 

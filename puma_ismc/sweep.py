@@ -111,7 +111,7 @@ def row(rec: Recording, m: dict | None = None) -> dict:
         "overshoot_pct": _max(m["overshoot_pct"]),
         "load_peak": _max(m["load_peak"]),
         "IAE": float(np.sum(m["IAE"])),
-        "chattering_Nm": float(max(m["chattering_Nm"])),
+        "chattering_Nm": m["chattering"]["rms_dtau"],  # RMS Δτ after the load transient
         "peak_torque_Nm": float(max(m["peak_torque_Nm"])),
         "saturation_s": float(max(m["saturation_s"])),
     }

@@ -89,16 +89,18 @@ def test_user_pd_from_a_file_outside_the_repo_keeps_the_offset(tmp_path):
     cmd = [
         sys.executable, "-m", "experiments.joint_space", "--controller", "my_pd:MyPD",
         "--set", "controllers=['ismc/sat']", "--set", "references=['constant']",
-        "--set", "duration=8.0", "--set", "noise.enabled=false", "--no-serve", "--out", str(out),
+        "--set", "duration=8.0", "--set", "noise.enabled=false", "--seeds", "1",
+        "--set", "robustness_draws=0", "--no-serve", "--out", str(out),
     ]  # fmt: skip
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert p.returncode == 0, p.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    m = metrics["constant-MyPD"]
+    m = metrics["episodes"]["constant-MyPD"]
     assert m["controller"] == "my_pd:MyPD" and m["signals"] == ["u_p"]
     offset = np.asarray(m["metrics"]["post_load"]["mean"])
     np.testing.assert_allclose(offset, -np.array([10.0, 10.0, 10.0]) / 500.0, rtol=0.05)
     assert "MyPD" in (out / "report.md").read_text()
+    assert any(c["controller"] == "MyPD" for c in metrics["claims"])  # judged like a built-in
     npz = np.load(out / "constant-MyPD.npz")
     assert npz["signal.u_p"].shape == (8000, 3)
     assert (out / "constant-MyPD.mcap").stat().st_size > 0

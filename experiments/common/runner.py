@@ -147,12 +147,12 @@ def run_experiment(
                 for r in recs
             ]  # fmt: skip
         with phases("html"):
-            scene = replay.build_replay(head, model=plant)
+            scene = replay.build_replay(recs, model=plant)  # every episode, one arm each
             html = replay.write_html(scene, out / "replay.html")
         print("MCAP logs (open in Foxglove with the layout assets/foxglove_layout.json):")
         for p in mcaps:
             print(f"  {p}")
-        print(f"replay of {head.name}: {html}")
+        print(f"replay of {len(recs)} episodes: {html}")
     print(phases.line())
     if args.live:  # the same episode again (same config and seed: same numbers), streamed live
         url = f"ws://127.0.0.1:{live.DEFAULT_PORT}"
@@ -162,7 +162,7 @@ def run_experiment(
             head.config, plant, speed=args.live_speed, wait_for_subscriber=60.0
         )
     if not args.no_serve:
-        replay.serve_forever(scene or replay.build_replay(head, model=plant), port=args.port)
+        replay.serve_forever(scene or replay.build_replay(recs, model=plant), port=args.port)
     return result
 
 
