@@ -137,11 +137,30 @@ def test_episode_that_raises_mid_run_leaves_a_finalized_mcap(tmp_path, exc, code
     assert "forced mid-episode" in ep.message
 
 
-def test_boundary_layer_study_narrow_phi_reaches_zero_error(tmp_path, capsys):
+def test_boundary_layer_study_narrow_phi_reaches_zero_error(tmp_path):
+    # the preset φ of the sensitivity study: with the paper's φ = 5 the ISMC keeps an error
+    # under load (its switching and integral terms shrink by φ/|s|), a narrow layer removes it
     from experiments.boundary_layer import main
 
-    assert main(["--phi", "5", "0.05", "--out", str(tmp_path)]) == 0
-    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith(("sat", "sgn"))]
-    verdict = {ln.split()[0]: ln.split()[-1] for ln in rows}
-    assert verdict == {"sat(s/5)": "no", "sat(s/0.05)": "yes", "sgn(s)": "yes"}
-    assert (tmp_path / "report.md").exists()
+    assert main(["--seeds", "2", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    steady = {r["controller.ismc.phi"]: r["steady_error"] for r in data["rows"]}
+    assert steady[max(steady)] > 1e-3 and steady[min(steady)] <= 1e-3  # zero error: 1 mrad
+    assert data["reference_lines"][0]["controller"] == "ismc/sign"
+    assert (tmp_path / "sensitivity.png").exists() and (tmp_path / "report.md").exists()
+
+
+def test_sensitivity_grid_of_two_parameters_and_bad_input(tmp_path, capsys):
+    from experiments.sensitivity import main
+
+    out = tmp_path / "grid"
+    args = ["--param", "controller.K2=100:300:2", "--param", "controller.ismc.K=4:6:2",
+            "--seeds", "1", "--set", "duration=6.0", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    rows = json.loads((out / "metrics.json").read_text())["rows"]
+    assert len(rows) == 4 and {r["controller.ismc.K2"] for r in rows} == {100.0, 300.0}
+    for bad, words in [("controller.K2=1:2", "LO:HI:N"), ("controller.K9=1:2:3", "K9"),
+                       ("controller.ismc.K2=0:1:3:log", "> 0")]:  # fmt: skip
+        with pytest.raises(SystemExit) as e:
+            main(["--param", bad, "--out", str(tmp_path / "x")])
+        assert e.value.code == 2 and words in capsys.readouterr().err
