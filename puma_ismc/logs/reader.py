@@ -294,6 +294,30 @@ def _tf_track(times: list[int], msgs: list) -> TfTrack:
     return TfTrack(np.array(times, dtype=np.int64) / 1e9, frames, wpos, wquat, parents)
 
 
+def derived_errors(arrays: dict[str, np.ndarray], config_json: str | None) -> dict:
+    """ed, e_meas, ed_meas from the logged q, qd, q_meas, qd_meas and the reference of the
+    episode's config, resampled at the logged t: the same operations as the recording's
+    (:func:`puma_ismc.episode.recording.errors`), so the same bits. Empty without a config."""
+    from types import SimpleNamespace
+
+    from puma_ismc.config import EpisodeConfig, from_dict
+    from puma_ismc.episode.plan import make_reference
+    from puma_ismc.episode.recording import errors
+
+    if not config_json:
+        return {}
+    try:
+        cfg = from_dict(EpisodeConfig, json.loads(config_json))
+    except Exception:  # a foreign or older config: leave the derived arrays out
+        return {}
+    plan = SimpleNamespace(ref=make_reference(cfg).sample(arrays["t"]))
+    sl = slice(0, len(arrays["t"]))
+    q, qd = arrays["q"][:, :3], arrays["qd"][:, :3]
+    _, ed = errors(cfg, q, qd, plan, sl)
+    e_meas, ed_meas = errors(cfg, arrays["q_meas"][:, :3], arrays["qd_meas"][:, :3], plan, sl)
+    return {"ed": ed, "e_meas": e_meas, "ed_meas": ed_meas}
+
+
 def read_episode(path: str | Path) -> LoggedEpisode:
     """Read an episode log written by :func:`~puma_ismc.logs.writer.write_mcap` into arrays.
 
@@ -346,6 +370,7 @@ def read_episode(path: str | Path) -> LoggedEpisode:
     msgs = rows["/control"][1][:n]
     for k in CONTROL_FIELDS:
         arrays[k] = _column(k, [_get(msg, k) for msg in msgs], n, nj)
+    arrays.update(derived_errors(arrays, info.get("config")))
     names = json.loads(info.get("signals", "[]"))
     fields = json.loads(info.get("signal_fields", "[]")) or names
     signals = read_signals(msgs, n, names, fields) if names else {}

@@ -49,9 +49,6 @@ CONTROL_DOC: dict[str, str] = {
     "q_ref": "joint reference (task space: IK of x_ref), rad",
     "qd_ref": "rad/s",
     "e": "true tracking error (joint: rad; task: m, eq. 25 frame)",
-    "ed": "its rate (joint: rad/s; task: m/s)",
-    "e_meas": "tracking error the controller saw, from the noisy measurement",
-    "ed_meas": "its rate",
     "tau_cmd": "commanded torque, N·m",
     "tau": "applied (engine-clamped) torque, N·m",
     "load": "load torque τ_l, N·m (the plant sees τ − τ_l)",
@@ -60,6 +57,10 @@ CONTROL_DOC: dict[str, str] = {
     "saturated": "|tau_cmd| above the joint's torque limit",
 }
 CONTROL_FIELDS: tuple[str, ...] = tuple(CONTROL_DOC)
+#: Arrays of a Recording that the log does not carry because they follow exactly from those it
+#: does and from the config (the reference is resampled): :func:`reader.derived_errors`. Noisy
+#: numbers barely compress, so each would add ≈ 0.22 MB to a 10 s episode.
+DERIVED_FIELDS = ("ed", "e_meas", "ed_meas")
 #: The controller's signals sit in ``/control.signals`` (a message or JSON object).
 SIGNALS_FIELD = "signals"
 
