@@ -371,6 +371,8 @@ class ExperimentConfig(EpisodeConfig):
 
 
 def _allowed(tp: Any, meta: dict) -> str:
+    """What a field of type ``tp`` with bounds ``meta`` accepts, in words (for error messages and
+    ``python -m puma_ismc.controllers``)."""
     origin = typing.get_origin(tp)
     if origin is Literal:
         return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))

@@ -211,3 +211,67 @@ def test_resolve_names_variants_and_roles():
     assert resolve("pd_gravity").role == "baseline"
     assert resolve("computed_torque").role == "reference"
     assert not resolve("computed_torque").supports("task")
+
+
+def test_a_class_without_call_is_refused_before_any_episode(tmp_path):
+    (tmp_path / "nocall.py").write_text("class C:\n    def reset(self, shape):\n        pass\n")
+    with pytest.raises(PluginError, match="has no __call__"):
+        resolve(f"{tmp_path / 'nocall.py'}:C")
+
+
+def test_a_constructor_that_raises_fails_at_validation(tmp_path):
+    from puma_ismc.episode import validate
+
+    (tmp_path / "ctor.py").write_text(
+        "class C:\n    def __init__(self):\n        raise RuntimeError('no licence')\n"
+        "    def reset(self, shape): pass\n    def __call__(self, *a): return None\n"
+    )
+    cfg = EpisodeConfig(controller=ControllerConfig(f"{tmp_path / 'ctor.py'}:C"))
+    with pytest.raises(PluginError, match="no licence"):
+        validate(cfg)
+
+
+def test_two_plugin_files_of_the_same_name_stay_apart(tmp_path):
+    for sub, gain in (("a", 1.0), ("b", 2.0)):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "ctrl.py").write_text(
+            f"import numpy as np\nclass C:\n    gain = {gain}\n"
+            "    def reset(self, shape): pass\n"
+            "    def __call__(self, *a): return np.zeros(3)\n"
+        )
+    a, b = (resolve(f"{tmp_path / s / 'ctrl.py'}:C").cls for s in ("a", "b"))
+    assert (a.gain, b.gain) == (1.0, 2.0)
+
+
+def test_an_instance_is_bound_like_a_controller_chosen_by_name():
+    # a built-in given as an instance learns the space and the control period from bind(), so
+    # it gives the same numbers as the same controller chosen by name (task space, 2 ms)
+    from puma_ismc.config import PhysicsConfig, ReferenceConfig
+    from puma_ismc.controllers.ismc import ISMC
+
+    cfg = EpisodeConfig(
+        space="task", reference=ReferenceConfig(kind="circle"), duration=0.5,
+        physics=PhysicsConfig(control_period=0.002),
+        controller=ControllerConfig("ismc/sat", {"K0": 600.0, "K1": 500.0, "K2": 2000.0}),
+    )  # fmt: skip
+    by_name = run_episode(cfg)
+    given = run_episode(cfg, controller=ISMC(K0=600.0, K1=500.0, K2=2000.0))
+    np.testing.assert_array_equal(given.q, by_name.q)
+    np.testing.assert_array_equal(given.signals["tau0"], by_name.signals["tau0"])
+
+
+def test_a_torque_of_the_wrong_shape_at_the_first_step_still_leaves_a_log(tmp_path):
+    from puma_ismc.logs import read_episode, write_mcap
+
+    rec = run_episode(EpisodeConfig(duration=0.2), controller=_Bad("shape", 0))
+    assert rec.status == "error" and len(rec.t) == 0
+    ep = read_episode(write_mcap(rec, tmp_path / "empty.mcap"))
+    assert ep.status == "error" and "(step 0)" in ep.message and len(ep.arrays["t"]) == 0
+
+
+def test_unused_parameter_tables_are_refused():
+    from puma_ismc.config import load_experiment
+
+    cfg = load_experiment(None, ["controllers=['pd_gravity']", "controller.params.Kp=300"])
+    with pytest.raises(ConfigError, match="no controller of the list reads it"):
+        cfg.episodes()

@@ -153,6 +153,10 @@ def run_experiment(
         for p in mcaps:
             print(f"  {p}")
         print(f"replay of {len(recs)} episodes: {html}")
+    ended = [r for r in recs if r.status != "ok"]
+    if ended:
+        print(f"{len(ended)} episodes ended early: "
+              + "; ".join(f"{r.name}: {r.message}" for r in ended))  # fmt: skip
     print(phases.line())
     if args.live:  # the same episode again (same config and seed: same numbers), streamed live
         url = f"ws://127.0.0.1:{live.DEFAULT_PORT}"

@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import typing
 
+from puma_ismc.config import _allowed
 from puma_ismc.controllers.registry import registered
 
 
@@ -21,12 +23,14 @@ def describe() -> str:
                 "  variants: " + ", ".join(f"{name}/{v} ({x.label})" for v, x in e.variants.items())
             )
         rows = []
+        hints = typing.get_type_hints(e.params)
         for f in dataclasses.fields(e.params):
             default = repr(f.default)
             if "task_default" in f.metadata:
                 default += f" (task {f.metadata['task_default']!r})"
             unit = f.metadata.get("unit", "") or "-"
-            rows.append((f.name, default, unit, f.metadata.get("doc", "")))
+            allowed = _allowed(hints[f.name], dict(f.metadata))
+            rows.append((f.name, default, unit, f"{f.metadata.get('doc', '')} [{allowed}]"))
         widths = [max(len(r[i]) for r in rows) for i in range(3)]
         for r in rows:
             lines.append(

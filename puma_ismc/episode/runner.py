@@ -165,11 +165,20 @@ def _run_group(
     return recs
 
 
-def _check_engine(engine: str) -> None:
-    if engine not in ENGINES:
-        from puma_ismc.exceptions import ConfigError
+def _check_engine(engine: str, cfgs: Sequence[EpisodeConfig]) -> None:
+    from puma_ismc.exceptions import ConfigError
 
+    if engine not in ENGINES:
         raise ConfigError(f"engine = {engine!r}: must be one of {', '.join(ENGINES)}")
+    if engine == "closed_form":
+        for c in cfgs:
+            v = c.variation
+            if v.payload_mass != 0.0 or v.mass_scale != 1.0:
+                raise ConfigError(
+                    f"{c.name}: variation = payload {v.payload_mass} kg, mass scale "
+                    f"{v.mass_scale}: the closed form is Table 1's nominal arm; use the MuJoCo "
+                    "engine for model variations"
+                )
 
 
 def run_episode(
@@ -188,7 +197,7 @@ def run_episode(
     ``on_step(k)``, if given, is called after step k. If the controller or ``on_step`` raises
     (or Ctrl-C), :class:`EpisodeAborted` carries the steps that completed.
     """
-    _check_engine(engine)
+    _check_engine(engine, [cfg])
     spec: ControllerSpec | None = None
     if controller is not None:
         spec = instance_spec(controller)
@@ -217,8 +226,8 @@ def run_batch(
     Ctrl-C), :class:`EpisodeAborted` carries the recordings of the finished groups and the
     steps that completed in the running one.
     """
-    _check_engine(engine)
     cfgs = list(cfgs)
+    _check_engine(engine, cfgs)
     plans = [plan_episode(c) for c in cfgs]
     groups: dict[tuple, list[int]] = {}
     for i, (c, p) in enumerate(zip(cfgs, plans, strict=True)):

@@ -228,6 +228,8 @@ def control_rows(
     ``control.proto`` but ``signals`` must be there) with the ``signals`` (name → (n, ...)) in
     the order of their fields (:func:`control_file` of their field names)."""
     n = len(arrays["t"])
+    if n == 0:  # an episode that ended before its first step
+        return []
     enc = RowEncoder(n)
     for name, number, typ in control_fields():
         if name == "signals":

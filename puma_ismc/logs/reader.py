@@ -23,6 +23,7 @@ from puma_ismc.exceptions import LogError
 from puma_ismc.logs.events import Event
 from puma_ismc.logs.schemas import (
     CONTROL_FIELDS,
+    DERIVED_FIELDS,
     META_EPISODE,
     META_ERROR,
     META_VERSIONS,
@@ -318,6 +319,16 @@ def derived_errors(arrays: dict[str, np.ndarray], config_json: str | None) -> di
     return {"ed": ed, "e_meas": e_meas, "ed_meas": ed_meas}
 
 
+def _empty(path: Path, raw: _Raw) -> LoggedEpisode:
+    """The log of an episode without a single step: empty arrays, its metadata."""
+    nj = len([j for j in raw.metadata[META_EPISODE].get("joints", "").split(",") if j]) or 3
+    arrays = {k: np.zeros((0,) if k == "t" else (0, nj), bool if k == "saturated" else float)
+              for k in (*CONTROL_FIELDS, *DERIVED_FIELDS)}  # fmt: skip
+    tf = TfTrack(np.zeros(0), (), np.zeros((0, 0, 3)), np.zeros((0, 0, 4)))
+    return LoggedEpisode(path=path, arrays=arrays, metadata=raw.metadata,
+                         attachments=raw.attachments, tf=tf, complete=True)  # fmt: skip
+
+
 def read_episode(path: str | Path) -> LoggedEpisode:
     """Read an episode log written by :func:`~puma_ismc.logs.writer.write_mcap` into arrays.
 
@@ -330,6 +341,12 @@ def read_episode(path: str | Path) -> LoggedEpisode:
     raw = _scan(path)
     topics = {c.topic: cid for cid, c in raw.channels.items()}
     missing = [t for t in TOPICS if t not in topics and t != "/events"]
+    if (
+        missing
+        and META_EPISODE in raw.metadata
+        and not any(raw.channels[c].topic in ROW_TOPICS for c in topics.values())
+    ):  # ours, but the episode ended before its first step: its channels never got a message
+        return _empty(path, raw)
     if missing:
         if not raw.messages and raw.problem.startswith("truncated"):
             raise LogError(f"{path}: truncated before the first complete chunk; no messages")
