@@ -136,14 +136,14 @@ DEFS: dict[ClaimId, ClaimDef] = {
         "−τ0 → G before the load",
         "Under no-load conditions, it is seen in the figure that the integral control "
         "components approach to the gravity components, τ01 → G1, τ02 → G2, and τ03 → G3.",
-        "≤", "N·m|N", _SUBJ,
+        "≤", "N|N·m", _SUBJ,
     ),
     ClaimId.TAU0_GRAVITY_LOAD: ClaimDef(
         "−τ0 → G + τ_l after the load",
         "When a step load τl = 10 Nm is added to system torque inputs at t = 5 s, the integral "
         "control components approach to the total values of static terms, i.e., "
         "τ01 → G1 + τl1, τ02 → G2 + τl2, and τ03 → G3 + τl3.",
-        "≤", "N·m|N", _SUBJ,
+        "≤", "N|N·m", _SUBJ,
     ),
     ClaimId.LOAD_RECOVERY: ClaimDef(
         "recovers from the load within 1 s",

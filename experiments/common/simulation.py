@@ -125,7 +125,19 @@ def simulate(
 def claim_rows(sim: SimulationResult) -> list[ClaimRow]:
     """The claims table: one row per (claim, controller, reference) over the seeds."""
     rows: list[ClaimRow] = []
-    baseline = {group(r.config): r for r in reversed(sim.episodes) if r.role == "baseline"}
+
+    def same_conditions(a: EpisodeConfig, b: EpisodeConfig) -> bool:
+        return (a.load, a.noise, a.variation, a.reference) == (b.load, b.noise, b.variation,
+                                                               b.reference)  # fmt: skip
+
+    def baseline_for(ep: EpisodeConfig) -> EpisodeResult | None:
+        """PD plus gravity under the same conditions (load, noise, plant) in the same group,
+        the plain one (no variant label) first; None if there is none."""
+        cands = [b for b in sim.episodes if b.role == "baseline" and group(b.config) == group(ep)
+                 and same_conditions(b.config, ep)]  # fmt: skip
+        cands.sort(key=lambda b: bool(b.config.controller.label))
+        return cands[0] if cands else None
+
     for r in sim.episodes:
         ep, space = r.config, r.config.space
         ref = group(ep) if group(ep) == "rest" else ep.reference.kind
@@ -136,7 +148,7 @@ def claim_rows(sim: SimulationResult) -> list[ClaimRow]:
             rows.append(claims.row(cid, r.label, ep.name, ref, space, vals, thr))
         if r.role != "subject":
             continue
-        pd = baseline.get(group(ep))
+        pd = baseline_for(ep)
         if pd is not None:
             vals = [claims.torque_similarity(a, b) for a, b in zip(r.taus, pd.taus, strict=False)]
             thr = claims.threshold(ClaimId.TORQUE_SIMILARITY, space)
