@@ -77,6 +77,14 @@ def run_loop(
         res.k_end[i], res.status[i], res.messages[i] = k_end, status, message
         alive[i] = False
 
+    state, warnings = stepper.state, stepper.warnings
+    isfinite, add_reduce, max_reduce, absolute = (
+        np.isfinite,
+        np.add.reduce,
+        np.maximum.reduce,
+        np.abs,
+    )
+
     def check(k: int, u) -> bool:
         """Health of each episode after step k; True when none is left."""
         if np.shape(u) != expected:
@@ -84,10 +92,18 @@ def run_loop(
                 end(i, k, "error", _shape_message(k, t[k], u, expected))
             return True
         lo = max(0, k - CHECK_EVERY + 1)
-        cmd = stepper.state[:, lo : k + 1, ctrl_cols]
+        cmd = state[:, lo : k + 1, ctrl_cols]
+        # quick test of every episode at once (a sum is finite only if its terms are; NaN fails
+        # the comparison); the per-episode test below runs only when it fails
+        if (
+            isfinite(add_reduce(cmd, axis=None))
+            and max_reduce(absolute(qvel), axis=None) < max_qd
+            and not warnings().any()
+        ):
+            return False
         finite = np.isfinite(cmd).all(axis=2)  # (B, steps)
         qd_max = np.abs(qvel).reshape(B, -1).max(axis=1)
-        warn = stepper.warnings()
+        warn = warnings()
         for i in np.nonzero(alive)[0]:
             # a blown-up state comes first: from a NaN state any controller returns NaN
             if not (qd_max[i] < max_qd and warn[i] == 0):  # NaN fails the test too
@@ -99,23 +115,31 @@ def run_loop(
             stepper.keep(alive)
         return not alive.any()
 
+    # Per-step rows as lists of views (or floats): a list index costs a tenth of an array index
+    ts = t.tolist()
+    rows_q, rows_qd = list(noise_q), list(noise_qd)
+    rows_pos, rows_vel, rows_acc = list(ref_pos), list(ref_vel), list(ref_acc)
+    loads = {k: neg_load[k] for k in changes if k < n}
+    dst: list[tuple[str, np.ndarray]] = []  # (signal, (n, ...) view of its buffer)
     k = 0
     try:
         for k in range(n):
-            u = controller(t[k], qpos + noise_q[k], qvel + noise_qd[k], ref_pos[k], ref_vel[k],
-                           ref_acc[k])  # fmt: skip
+            u = controller(ts[k], qpos + rows_q[k], qvel + rows_qd[k], rows_pos[k], rows_vel[k],
+                           rows_acc[k])  # fmt: skip
             if k == 0 and np.shape(u) != expected:
                 check(k, u)
                 break
             ctrl_buf[:] = u
-            if k in changes:
-                qfrc[:] = neg_load[k]
+            if k in loads:
+                qfrc[:] = loads[k]
             if get_signals is not None:
                 sig = get_signals()
                 if bufs is None:
                     bufs = _signal_buffers(sig, B, n, batched)
-                for name, buf in bufs.items():
-                    buf[:, k] = sig[name]
+                    dst = [(name, buf[0] if not batched else buf.swapaxes(0, 1))
+                           for name, buf in bufs.items()]  # fmt: skip
+                for name, rows in dst:
+                    rows[k] = sig[name]
             advance(k)
             if on_step is not None:
                 on_step(k)

@@ -82,6 +82,8 @@ class BatchStepper:
         n, substeps = plans[0].n, plans[0].substeps
         cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
         self.state = np.empty((B, n, len(cols)))
+        if len(cols) and (np.diff(cols) == 1).all():  # a slice copies without a temporary
+            cols = slice(int(cols[0]), int(cols[-1]) + 1)
         self.tau = np.empty((B, n, m.nu))
         self._ids: np.ndarray | None = None  # None: every simulation
         state, force, rows, taus = batch.state, batch.bind("actuator_force"), self.state, self.tau
