@@ -22,6 +22,8 @@ Corrections of the printed paper (each is repeated where the code uses it):
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +43,7 @@ __all__ = [
     "jacobian",
     "mass_matrix",
     "potential_energy",
+    "task_kinematics",
 ]
 
 #: The paper's constant joint reference q_d = (π/4, π/2, −π/4), rad (section 3.1).
@@ -244,3 +247,81 @@ def jacobian(q: np.ndarray, L: Lengths = LENGTHS) -> np.ndarray:
         ],
         axis=-2,
     )
+
+
+# --- fast path of eq. 25, 26 and 19-20 for the task-space controllers ------------------------
+#
+# A controller step needs x(q) (eq. 25), J q̇ (eq. 19) and Jᵀ F (eq. 20) at one measured q, a
+# few dozen flops that numpy spends ~30 µs on for a (3,) q (one ufunc call per term, np.stack).
+# Here the sines and cosines come from ``math`` and the rest is +, −, × only, written once in
+# :func:`_wrist_terms` and :func:`_jqd_jtf` for Python floats (one episode) and (B,) arrays (a
+# batch): IEEE arithmetic gives the same bits either way, and the batch takes its sines from
+# ``math`` too (per element), so a batched episode equals a single one bit for bit. The values
+# equal :func:`forward_kinematics` and :func:`jacobian` to rounding (≈ 1e-16, tested), not bit
+# for bit: the terms are grouped differently.
+
+_A2, _A3, _D2, _D4 = LENGTHS.a2, LENGTHS.a3, LENGTHS.d2, LENGTHS.d4
+
+
+def _wrist_terms(S1, C1, S2, C2, S23, C23):
+    """Eq. 25's x, y, z and eq. 26's entries (m, m/rad) from sin/cos of q1, q2, q2 + q3.
+
+    J = [[−y, C1·dr2, C1·dr3], [x, S1·dr2, S1·dr3], [0, j21, j22]]; floats or arrays alike.
+    """
+    w = _A3 * C23 + _D4 * S23  # = j22
+    r = _A2 * C2 + w  # = j21
+    x = C1 * r - _D2 * S1
+    y = S1 * r + _D2 * C1
+    z = _A2 * S2 + _A3 * S23 - _D4 * C23
+    dr3 = _D4 * C23 - _A3 * S23
+    dr2 = dr3 - _A2 * S2
+    return x, y, z, dr2, dr3, r, w
+
+
+def _jqd(S1, C1, x, y, dr2, dr3, j21, j22, v1, v2, v3):
+    """J q̇ (eq. 19, m/s) from :func:`_wrist_terms`' values; floats or arrays alike."""
+    g = dr2 * v2 + dr3 * v3
+    return C1 * g - y * v1, S1 * g + x * v1, j21 * v2 + j22 * v3
+
+
+def _jtf(S1, C1, x, y, dr2, dr3, j21, j22, f1, f2, f3):
+    """Jᵀ F (eq. 20, N·m) from :func:`_wrist_terms`' values; floats or arrays alike."""
+    h = C1 * f1 + S1 * f2
+    return x * f2 - y * f1, dr2 * h + j21 * f3, dr3 * h + j22 * f3
+
+
+def _sin_cos(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """math.sin and math.cos of each element of a (B,) array (the single-episode path's bits)."""
+    vals = v.tolist()
+    return np.array([math.sin(a) for a in vals]), np.array([math.cos(a) for a in vals])
+
+
+def task_kinematics(
+    q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    """Eq. 25 at ``q`` (x, m), eq. 19's J q̇ (m/s) and the map F ↦ Jᵀ F of eq. 20 (N → N·m), in
+    eq. 25's frame, for q, q̇ of shape (3,) (rad, rad/s) or (B, 3); the fast path of a
+    task-space controller step (see the comment above :func:`_wrist_terms`)."""
+    if np.ndim(q) == 1:
+        q1, q2, q3 = q.tolist()
+        q23 = q2 + q3
+        S1, C1, S2, C2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+        S23, C23 = math.sin(q23), math.cos(q23)
+        x, y, z, dr2, dr3, j21, j22 = _wrist_terms(S1, C1, S2, C2, S23, C23)
+        terms = (S1, C1, x, y, dr2, dr3, j21, j22)
+
+        def jac_t(f: np.ndarray) -> np.ndarray:
+            return np.array(_jtf(*terms, *f.tolist()))
+
+        return np.array((x, y, z)), np.array(_jqd(*terms, *qd.tolist())), jac_t
+    q = np.asarray(q, float)
+    (S1, C1), (S2, C2) = _sin_cos(q[:, 0]), _sin_cos(q[:, 1])
+    S23, C23 = _sin_cos(q[:, 1] + q[:, 2])
+    x, y, z, dr2, dr3, j21, j22 = _wrist_terms(S1, C1, S2, C2, S23, C23)
+    terms = (S1, C1, x, y, dr2, dr3, j21, j22)
+
+    def jac_t_batch(f: np.ndarray) -> np.ndarray:
+        return np.stack(_jtf(*terms, f[:, 0], f[:, 1], f[:, 2]), axis=-1)
+
+    xd = np.stack(_jqd(*terms, qd[:, 0], qd[:, 1], qd[:, 2]), axis=-1)
+    return np.stack((x, y, z), axis=-1), xd, jac_t_batch

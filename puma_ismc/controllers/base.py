@@ -97,8 +97,10 @@ class SpaceController:
         if self.space == "joint":
             tau = self.law(q - ref_pos, qd - ref_vel)
         else:
-            J = pm.jacobian(q)
-            e = pm.forward_kinematics(q) - ref_pos
-            tau = matvec_t(J, self.law(e, matvec(J, qd) - ref_vel))  # eq. 20
+            # eq. 25 at q, J q̇ of eq. 19 and F ↦ Jᵀ F of eq. 20 from one set of sines/cosines
+            x, xd, jac_t = pm.task_kinematics(q, qd)
+            tau = jac_t(self.law(x - ref_pos, xd - ref_vel))
+        if type(self).model_torque is SpaceController.model_torque:  # model-free: no call
+            return tau
         extra = self.model_torque(q, ref_pos)
         return tau if extra is None else tau + extra

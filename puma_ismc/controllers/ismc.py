@@ -55,6 +55,21 @@ class ISMCParams:
     phi: float = param(PAPER_PHI, "units of s", "boundary layer of sat(s/φ) and tanh(s/φ)", gt=0.0)
 
 
+def _fast_switch(kind: str, phi: float | np.ndarray):
+    """:func:`~puma_ismc.controllers.switching.switch` (which validates ``kind`` and ``phi``)
+    with its constants held as arrays: a Python float operand costs numpy ≈ 0.2 µs per call to
+    convert, a tenth of an ISMC step. The same values, bit for bit."""
+    sw = switch(kind, phi)  # type: ignore[arg-type]
+    if kind == "sign":
+        return sw
+    inv = np.asarray(1.0 / np.asarray(phi, float))
+    lo, hi = np.asarray(-1.0), np.asarray(1.0)
+    minimum, maximum, tanh = np.minimum, np.maximum, np.tanh
+    if kind == "sat":
+        return lambda s: minimum(maximum(s * inv, lo), hi)
+    return lambda s: tanh(s * inv)
+
+
 def _variant(sw: str, label: str, color: str, ls: str) -> Variant:
     return Variant({"switching": sw}, label, {"color": color, "ls": ls})
 
@@ -82,8 +97,9 @@ class ISMC(SpaceController):
         self.K0, self.K1, self.K2, self.K = (np.asarray(g, float) for g in (p.K0, p.K1, p.K2, p.K))
         self.alpha = float(p.alpha)
         self.switching = p.switching
-        self._sw = switch(p.switching, p.phi)
+        self._sw = _fast_switch(p.switching, p.phi)
         self._negK0 = -self.K0
+        self._alpha = np.asarray(self.alpha)  # a 0-d array: numpy converts a float per call
         self.reset()
 
     def reset(self, shape: tuple[int, ...] = (3,)) -> None:
@@ -94,7 +110,7 @@ class ISMC(SpaceController):
 
     def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         s = ed + self.K * e
-        w = np.power(np.abs(s), self.alpha) * self._sw(s)  # |s|^α sgn(s), eq. 11
+        w = np.power(np.abs(s), self._alpha) * self._sw(s)  # |s|^α sgn(s), eq. 11
         self.s = s
         self.tau0 = tau0 = self._tau0_next
         self._tau0_next = tau0 + self._dtK2 * w  # forward Euler of τ̇0 = K2 |s|^α sgn(s)
