@@ -1,12 +1,19 @@
 """Robustness study: Monte Carlo over noise seeds, payloads, mass errors and loads.
 
     python -m experiments.robustness [--episodes N] [--scheduler tcp://HOST:PORT] [--out DIR]
+                                     [--resume DIR]
 
 Every draw (seed, payload 0–5 kg at the wrist, link masses and inertias ×0.8–1.2, load
 magnitude and time) is run for every controller of the config (common random numbers, so the
 controllers are compared on the same conditions). The paper's constant joint reference and gains,
 noise on. Writes ``episodes.csv`` (one row per episode), box plots, ``summary.md`` with success
 rates, and full MCAP logs only for the worst episodes of each controller.
+
+Rows are appended to ``episodes.csv`` as each chunk finishes (recordings are dropped once their
+metrics are computed; the worst episodes are re-run for their logs), so that memory does not
+grow with the episodes and ``--resume DIR`` can run only the episodes that are not yet in
+``DIR/episodes.csv``; at the end the file is rewritten in the study's order, the same as a run
+that was never interrupted.
 """
 
 from __future__ import annotations
@@ -39,7 +46,17 @@ from puma_ismc.episode import run_episode, validate  # noqa: E402
 from puma_ismc.logs import write_mcap  # noqa: E402
 from puma_ismc.provenance import versions  # noqa: E402
 from puma_ismc.report import markdown_table, text_table  # noqa: E402
-from puma_ismc.sweep import Ranges, draws, episode_for, run_sweep  # noqa: E402
+from puma_ismc.sweep import (  # noqa: E402
+    Ranges,
+    SchedulerError,
+    draws,
+    episode_for,
+    run_sweep,
+)
+
+#: Columns of ``episodes.csv`` read back as int; the others but the strings are float or None.
+_INT_COLUMNS = ("seed", "steps")
+_STR_COLUMNS = ("episode", "controller", "status")
 
 
 @dataclass(frozen=True)
@@ -121,8 +138,14 @@ def main(argv: list[str] | None = None) -> int:
         help="add a controller (registered name or module:Class; repeatable)",
     )
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument(
+        "--resume", type=Path, default=None, metavar="DIR",
+        help="continue the run in DIR: skip the episodes already in DIR/episodes.csv",
+    )  # fmt: skip
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    if args.resume is not None and args.out is not None and args.out != args.resume:
+        ap.error("--resume DIR writes to DIR: leave out --out or give the same folder")
     try:
         overrides = list(args.overrides)
         if args.episodes is not None:
@@ -141,17 +164,44 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
 
-    out = args.out if args.out is not None else default_out("robustness")
-    out.mkdir(parents=True, exist_ok=True)
     info = {"config": to_dict(cfg), "scheduler": args.scheduler, "versions": versions()}
+    done: list[dict] = []
+    if args.resume is not None:
+        out = args.resume
+        try:
+            done = read_rows(out, cfg, episodes)
+        except ConfigError as exc:
+            ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    else:
+        out = args.out if args.out is not None else default_out("robustness")
+    out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps(json_safe(info), indent=2))
+    have = {r["episode"] for r in done}
+    todo = [e for e in episodes if e.name not in have]
+    if args.resume is not None:
+        print(f"resuming {out}: {len(have)} episodes done, {len(todo)} to run")
     t0 = time.perf_counter()
-    rows = run_sweep(
-        episodes, scheduler=args.scheduler, chunk_size=cfg.chunk_size, progress=not args.no_progress
-    )
-    wall = time.perf_counter() - t0
+    with open(out / "episodes.csv", "a" if done else "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(done[0]) if done else [])  # header: there
 
-    with open(out / "episodes.csv", "w", newline="") as f:
+        def stream(rows: list[dict]) -> None:
+            if not writer.fieldnames:
+                writer.fieldnames = list(rows[0])
+                writer.writeheader()
+            writer.writerows(rows)
+            f.flush()
+
+        try:
+            new = run_sweep(
+                todo, scheduler=args.scheduler, chunk_size=cfg.chunk_size,
+                progress=not args.no_progress, on_rows=stream,
+            )  # fmt: skip
+        except SchedulerError as exc:
+            ap.exit(1, f"{ap.prog}: error: {exc}\n")
+    wall = time.perf_counter() - t0
+    by_name = {r["episode"]: r for r in [*done, *new]}
+    rows = [by_name[e.name] for e in episodes]
+    with open(out / "episodes.csv", "w", newline="") as f:  # the study's order
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
@@ -204,6 +254,40 @@ def main(argv: list[str] | None = None) -> int:
     print(text_table(header, table))
     print(f"\n{len(rows)} episodes in {wall:.1f} s, {diverged} diverged; wrote {out}")
     return 0
+
+
+def read_rows(out: Path, cfg: RobustnessConfig, episodes: list[EpisodeConfig]) -> list[dict]:
+    """The rows of ``out/episodes.csv`` (typed as :func:`puma_ismc.sweep.row` makes them), checked
+    against the study that resumes them: the same config (``out/run.json``) and episode names."""
+    info = out / "run.json"
+    if not info.exists():
+        raise ConfigError(f"--resume {out}: no run.json there (not a robustness run folder)")
+    old = json.loads(info.read_text()).get("config")
+    if old != json.loads(json.dumps(json_safe(to_dict(cfg)))):
+        raise ConfigError(
+            f"--resume {out}: the run there had another configuration; resume it with the same "
+            "--config, --set, --episodes and --controller options"
+        )
+    path = out / "episodes.csv"
+    if not path.exists():
+        return []
+    names = {e.name for e in episodes}
+    rows = []
+    with open(path, newline="") as f:
+        for raw in csv.DictReader(f):
+            if raw["episode"] not in names:
+                raise ConfigError(f"--resume {out}: episodes.csv has {raw['episode']!r}, which "
+                                  "this study does not plan")  # fmt: skip
+            rows.append({k: _cell(k, v) for k, v in raw.items()})
+    return list({r["episode"]: r for r in rows}.values())  # a chunk written twice counts once
+
+
+def _cell(key: str, text: str):
+    if key in _STR_COLUMNS:
+        return text
+    if text == "":
+        return None
+    return int(text) if key in _INT_COLUMNS else float(text)
 
 
 def log_worst(

@@ -3,12 +3,16 @@
 Per-episode seeds come from ``numpy.random.SeedSequence(root).spawn``, and every chunk runs
 through :func:`puma_ismc.episode.run_batch`, whose results equal ``run_episode``'s bit for bit.
 So an episode's numbers do not depend on the chunk it landed in or the machine that ran it.
+
+A chunk returns only its table rows (its recordings are dropped as soon as its metrics are
+computed), and ``on_rows`` hands them to the caller as each chunk finishes, so that a sweep's
+memory does not grow with its episodes and an interrupted sweep leaves its finished rows.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,6 +20,15 @@ import numpy as np
 from puma_ismc.config import ConfigError, EpisodeConfig, LoadConfig, VariationConfig
 from puma_ismc.episode import Recording, run_batch
 from puma_ismc.metrics import compute, largest
+
+#: Seconds to reach a Dask scheduler, then to wait for its first worker: a sweep on a cluster
+#: without workers fails within their sum (under a minute) with a message naming the address.
+CONNECT_TIMEOUT_S = 20.0
+WORKER_TIMEOUT_S = 30.0
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler cannot be reached or has no workers to run the sweep."""
 
 
 def _range(default: tuple[float, float], **meta) -> object:
@@ -132,37 +145,71 @@ def run_sweep(
     scheduler: str = "local",
     chunk_size: int = 32,
     progress: bool = True,
+    on_rows: Callable[[list[dict]], None] | None = None,
+    worker_timeout: float = WORKER_TIMEOUT_S,
 ) -> list[dict]:
     """Run ``cfgs`` in chunks, in this process (``scheduler="local"``) or on the Dask scheduler at
-    ``tcp://HOST:PORT``; returns rows in the order of ``cfgs``, whatever order chunks finish in."""
+    ``tcp://HOST:PORT``; returns rows in the order of ``cfgs``, whatever order chunks finish in.
+
+    ``on_rows(rows)``, if given, is called with each chunk's rows as it finishes (in the order
+    chunks finish). On Dask, :class:`SchedulerError` (naming the address) is raised when the
+    scheduler cannot be reached in ``CONNECT_TIMEOUT_S`` or has no worker after
+    ``worker_timeout`` seconds (s)."""
     from tqdm import tqdm
 
     parts = chunks(list(cfgs), chunk_size)
     results: list[list[dict] | None] = [None] * len(parts)
     bar = tqdm(total=len(cfgs), unit="ep", desc="episodes", disable=not progress)
-    try:
-        if scheduler == "local":
-            for i, part in enumerate(parts):
-                results[i] = run_chunk(part)
-                bar.update(len(part))
-        elif scheduler.startswith("tcp://"):
-            try:
-                from dask.distributed import Client, as_completed
-            except ImportError as exc:
-                raise ConfigError(
-                    f'scheduler = {scheduler!r} needs Dask: pip install "puma-ismc[cluster]"'
-                ) from exc
 
-            with Client(scheduler, timeout="30s") as client:
+    def done(i: int, rows: list[dict]) -> None:
+        results[i] = rows
+        if on_rows is not None:
+            on_rows(rows)
+        bar.update(len(parts[i]))
+
+    try:
+        if not parts:
+            pass
+        elif scheduler == "local":
+            for i, part in enumerate(parts):
+                done(i, run_chunk(part))
+        elif scheduler.startswith("tcp://"):
+            with _client(scheduler, worker_timeout) as client:
+                from dask.distributed import as_completed
+
                 futures = {
                     client.submit(run_chunk, part, pure=False): i for i, part in enumerate(parts)
                 }
                 for fut in as_completed(futures):
-                    i = futures[fut]
-                    results[i] = fut.result()
-                    bar.update(len(parts[i]))
+                    done(futures[fut], fut.result())
         else:
             raise ConfigError(f"scheduler = {scheduler!r}: must be 'local' or tcp://HOST:PORT")
     finally:
         bar.close()
     return [r for part in results for r in part]  # type: ignore[union-attr]
+
+
+def _client(scheduler: str, worker_timeout: float):
+    """A Dask client of ``scheduler`` with at least one worker, or :class:`SchedulerError`."""
+    try:
+        from dask.distributed import Client
+    except ImportError as exc:
+        raise ConfigError(
+            f'scheduler = {scheduler!r} needs Dask: pip install "puma-ismc[cluster]"'
+        ) from exc
+    try:
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(
+            f"cannot reach the Dask scheduler at {scheduler} within {CONNECT_TIMEOUT_S:g} s "
+            f"({type(exc).__name__}: {exc}); is `dask scheduler` running there?"
+        ) from exc
+    try:
+        client.wait_for_workers(1, timeout=worker_timeout)
+    except (TimeoutError, OSError) as exc:
+        client.close()
+        raise SchedulerError(
+            f"the Dask scheduler at {scheduler} has no workers after {worker_timeout:g} s; "
+            f"start one with `dask worker {scheduler}` (the sweep has not started)"
+        ) from exc
+    return client

@@ -77,3 +77,65 @@ def test_bad_scheduler_and_ranges_fail_before_running(tmp_path, capsys):
         main(["--set", "ranges.mass_scale=[1.2, 0.8]", "--out", str(tmp_path / "b")])
     assert "ranges.mass_scale" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_sweep_on_a_scheduler_without_workers_fails_fast_naming_it(tmp_path, capsys, monkeypatch):
+    import time
+
+    from dask.distributed import LocalCluster
+
+    import puma_ismc.sweep as sweep
+    from experiments.robustness import main
+
+    cfgs = [episode_for(BASE, "ismc/sat", d) for d in draws(2, 1)]
+    with LocalCluster(
+        n_workers=0, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        addr = cluster.scheduler_address
+        assert addr.startswith("tcp://127.0.0.1:")
+        t0 = time.monotonic()
+        with pytest.raises(sweep.SchedulerError, match=addr.replace(".", r"\.")) as e:
+            run_sweep(cfgs, scheduler=addr, worker_timeout=2.0, progress=False)
+        assert time.monotonic() - t0 < 30 and "no workers" in str(e.value)
+    assert sweep.CONNECT_TIMEOUT_S + sweep.WORKER_TIMEOUT_S < 60  # the default: within a minute
+    # no scheduler at all: the study's CLI exits with status 1 and names the address
+    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(SystemExit) as ex:
+        main(["--episodes", "1", "--scheduler", "tcp://127.0.0.1:1", "--no-progress",
+              "--out", str(tmp_path / "x")])  # fmt: skip
+    assert ex.value.code == 1 and "tcp://127.0.0.1:1" in capsys.readouterr().err
+
+
+def test_resume_runs_only_the_missing_episodes_and_gives_the_same_table(tmp_path, monkeypatch):
+    import puma_ismc.sweep as sweep
+    from experiments.robustness import main
+
+    args = [
+        "--episodes", "3", "--set", "episode.duration=0.5", "--set", "worst=0",
+        "--set", "chunk_size=2", "--no-progress",
+    ]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "full")]) == 0
+    full = (tmp_path / "full" / "episodes.csv").read_text()
+    lines = full.splitlines()
+    assert len(lines) == 10  # header + 3 draws × 3 controllers
+    part = tmp_path / "part"
+    part.mkdir()
+    (part / "run.json").write_text((tmp_path / "full" / "run.json").read_text())
+    kept = [lines[0], lines[1], lines[5], lines[9]]  # some rows, out of order (as chunks finish)
+    (part / "episodes.csv").write_text("\n".join(kept) + "\n")
+    ran: list[str] = []
+    real = sweep.run_chunk
+
+    def counting(cfgs):
+        ran.extend(c.name for c in cfgs)
+        return real(cfgs)
+
+    monkeypatch.setattr(sweep, "run_chunk", counting)
+    assert main([*args, "--resume", str(part)]) == 0
+    done = {ln.split(",")[0] for ln in kept[1:]}
+    assert len(ran) == 6 and not done & set(ran)
+    assert (part / "episodes.csv").read_text() == full
+    # another configuration is refused before anything runs
+    with pytest.raises(SystemExit) as e:
+        main([*args, "--set", "seed=7", "--resume", str(part)])
+    assert e.value.code == 2
