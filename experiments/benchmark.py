@@ -1,138 +1,278 @@
-"""Speed of the harness, measured side by side in one run and reported as ratios of medians.
+"""Speed of the harness: each path over its own floor, measured side by side in one run.
 
-    python -m experiments.benchmark [--repeats 5] [--episodes 64] [--out DIR]
+    python -m experiments.benchmark [--out DIR] [--quick] [--repeats N]
 
-On the locked 3-DOF model at the convergence study's timestep (RK4, h = 1 ms):
+On the locked 3-DOF model (RK4, h = 1 ms, 10 s episodes; ``--quick``: 1 s, fewer repeats, a
+small sweep), the ratios of issue 11, each a ratio of medians of repeats taken in this run:
 
-(a) the engine's floor: ``mujoco.rollout`` of the same model for the same number of physics
-    steps, open-loop torques (the torques episode (b) applied);
-(b) one 10 s paper episode through the harness (noise, load, ISMC with sat, recording);
-(c) the same plus writing its MCAP log;
-(d) the paper's closed form (eq. 24) integrated with RK4 in numpy, same controller and accuracy;
-(e) N Monte-Carlo episodes (seeds from SeedSequence.spawn, payload, mass scale, load) one after
-    another through ``run_episode`` vs all at once through ``run_batch``.
+* ``joint/floor``: a joint-space paper episode (ISMC with sat, noise, load, recording) over
+  ``mujoco.rollout`` of the same model for the same number of steps, open loop (the torques the
+  episode applied). Target ≤ 2.0.
+* ``task/floor``: the same for the task-space episode (the circle, ISMC). Target ≤ 2.5.
+* ``batch/floor``: ``run_batch`` of 64 Monte-Carlo episodes (the robustness study's draws) over
+  ``mujoco.rollout`` of the same 64 plants open loop, ``nthread`` = the batch's threads (all
+  cores). Target ≤ 1.25.
+* ``mcap/episode``: writing one joint episode's MCAP (``puma_ismc.logs.write_mcap``) over the
+  episode's simulation time; met only with a file of at most 2.5 MB. Target ≤ 0.5.
+* ``experiment/simulation``: the wall time of ``python -m experiments.task_space --no-serve``
+  over its simulation phase, read from the ``phases: simulation X s, …`` line it prints (not
+  measured when it prints none). Target ≤ 2.0.
+* ``closed_form/episode``: the paper-style closed form with RK4 in numpy over a harness
+  episode. Target ≥ 3.
+* ``sweep_memory``: the peak RSS of ``experiments.robustness --episodes 400`` over that of
+  ``--episodes 100`` (each in its own process). Target ≤ 1.2.
 
-Targets (issue #5): (b)/(a) ≤ 2.0, (c)/(b) ≤ 1.2, (d)/(b) ≥ 3, batch throughput ≥ 5× serial.
+Repeats of the paths that make a ratio run interleaved (a, b, a, b, …), so that a change of
+the machine's load during the run biases neither side. Writes ``benchmark.json`` with
+``ratios: {name: {"measured": x, "target": "≤ y", "met": bool}}`` (``measured`` None and
+``met`` None, with a ``note``, where a ratio could not be measured) and prints the same table.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
+import re
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
-from puma_ismc.config import EpisodeConfig
+from puma_ismc.config import ControllerConfig, EpisodeConfig, ReferenceConfig
 from puma_ismc.disturbances import build_plant
 from puma_ismc.episode import prepare_plant, run_batch, run_episode
-from puma_ismc.logs import write_mcap
+from puma_ismc.episode.runner import _plants
 from puma_ismc.provenance import versions
 from puma_ismc.sweep import draws, episode_for
 
-TARGETS = {
-    "b/a": ("≤", 2.0),
-    "c/b": ("≤", 1.2),
-    "d/b": ("≥", 3.0),
-    "serial/batch": ("≥", 5.0),
+#: name: (operator, bound) of issue 11.
+TARGETS: dict[str, tuple[str, float]] = {
+    "joint/floor": ("≤", 2.0),
+    "task/floor": ("≤", 2.5),
+    "batch/floor": ("≤", 1.25),
+    "mcap/episode": ("≤", 0.5),
+    "experiment/simulation": ("≤", 2.0),
+    "closed_form/episode": ("≥", 3.0),
+    "sweep_memory": ("≤", 1.2),
 }
+#: The largest MCAP of one 10 s episode that meets ``mcap/episode``, bytes.
+MCAP_MAX_BYTES = 2.5e6
+PHASES_RE = re.compile(r"^phases: simulation ([0-9.eE+-]+) s\b.*$", re.MULTILINE)
+ROOT = Path(__file__).resolve().parent.parent
 
 
-def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
-    times = []
+def interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Wall times (s) of each function, ``repeats`` rounds of one call each, in turn."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return times
+
+
+def open_loop(models: list[mujoco.MjModel], recs, nthread: int):
+    """A ``mujoco.rollout`` call of the recordings' plants from their q(0), with the torques they
+    commanded held over each control period: the engine's floor for the same steps."""
+    m0 = models[0]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    x0 = np.empty((len(recs), mujoco.mj_stateSize(m0, spec)))
+    for i, (m, r) in enumerate(zip(models, recs, strict=True)):
+        d = mujoco.MjData(m)
+        d.qpos[:] = r.q[0]
+        d.qvel[:] = r.qd[0]
+        mujoco.mj_forward(m, d)
+        mujoco.mj_getState(m, d, x0[i], spec)
+    sub = recs[0].meta["substeps"]
+    ctrl = np.stack([np.repeat(r.tau_cmd, sub, axis=0) for r in recs])
+    datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
+    model_arg = models if len(models) > 1 else models[0]
+    return lambda: rollout.rollout(model_arg, datas, x0, ctrl)
+
+
+def _ratio(name: str, measured: float | None, note: str = "", **extra) -> dict:
+    op, bound = TARGETS[name]
+    if measured is None:
+        met = None
+    else:
+        met = bool(measured <= bound) if op == "≤" else bool(measured >= bound)
+    out = {"measured": measured, "target": f"{op} {bound:g}", "met": met, **extra}
+    if note:
+        out["note"] = note
+    return out
+
+
+def experiment_ratio(timeout: float = 900.0) -> dict:
+    """``experiment/simulation`` from a run of ``experiments.task_space --no-serve``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "experiments.task_space", "--no-serve", "--out", tmp + "/run"]
         t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), times
-
-
-def run(repeats: int = 5, episodes: int = 64, duration: float = 10.0) -> dict:
-    cfg = EpisodeConfig(duration=duration)
-    plant = prepare_plant(cfg, build_plant())
-    rec = run_episode(cfg, plant)  # warm-up, and the torques for (a)
-    nstep = rec.meta["substeps"] * len(rec.t)
-    ctrl = np.repeat(rec.tau_cmd, rec.meta["substeps"], axis=0)[None]
-    d = mujoco.MjData(plant)
-    d.qpos[:] = rec.q[0]
-    mujoco.mj_forward(plant, d)
-    x0 = np.empty((1, mujoco.mj_stateSize(plant, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
-    mujoco.mj_getState(plant, d, x0[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    data = mujoco.MjData(plant)
-
-    results: dict[str, dict] = {}
-
-    def timed(key: str, label: str, fn, reps: int = repeats) -> None:
-        med, times = _median_time(fn, reps)
-        results[key] = {"label": label, "median_s": med, "times_s": times}
-        print(f"  {key}: {label}: median {med * 1e3:.1f} ms over {reps}", flush=True)
-
-    print(f"benchmark: {nstep} physics steps per episode ({len(rec.t)} control steps)")
-    timed("a", "mujoco.rollout, open loop", lambda: rollout.rollout(plant, data, x0, ctrl))
-    timed("b", "harness episode (ISMC, noise, load, recording)", lambda: run_episode(cfg, plant))
-    tmp = Path(tempfile.mkdtemp())
-
-    def with_mcap():
-        r = run_episode(cfg, plant)
-        write_mcap(r, tmp / "bench.mcap", model=plant)
-
-    timed("c", "harness episode + MCAP", with_mcap)
-    results["c"]["mcap_bytes"] = (tmp / "bench.mcap").stat().st_size
-    timed(
-        "d",
-        "closed form + RK4 in numpy",
-        lambda: run_episode(cfg, engine="closed_form"),
-        reps=max(1, min(3, repeats)),
+        try:
+            p = subprocess.run(
+                cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, check=False
+            )
+        except subprocess.TimeoutExpired:
+            return _ratio("experiment/simulation", None, f"did not finish in {timeout:g} s")
+        wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or [""]
+        return _ratio(
+            "experiment/simulation", None, f"exit status {p.returncode}: {tail[0]}", wall_s=wall
+        )
+    match = PHASES_RE.search(p.stdout + "\n" + p.stderr)
+    if match is None:
+        return _ratio(
+            "experiment/simulation",
+            None,
+            "not measured: experiments.task_space printed no 'phases: simulation X s, …' line",
+            wall_s=wall,
+        )
+    sim = float(match.group(1))
+    return _ratio(
+        "experiment/simulation", wall / sim, wall_s=wall, simulation_s=sim, phases=match.group(0)
     )
 
-    # the robustness study's draws: SeedSequence seeds, payload, mass scale, load size and time
-    mc = [episode_for(cfg, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
-    timed(
-        "serial",
-        f"{episodes} episodes, run_episode one by one",
-        lambda: [run_episode(c) for c in mc],
-        reps=max(1, min(3, repeats)),
+
+def peak_rss(argv: list[str]) -> tuple[float, int]:
+    """Peak resident set (bytes) and exit status of ``python argv…`` (its own, from wait4)."""
+    p = subprocess.Popen(
+        [sys.executable, *argv], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
     )
-    timed(
-        "batch",
-        f"{episodes} episodes, run_batch",
-        lambda: run_batch(mc),
-        reps=max(1, min(3, repeats)),
+    _, status, usage = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.stderr is not None:
+        p.stderr.close()
+    return usage.ru_maxrss * 1024.0, p.returncode  # Linux: KiB
+
+
+def sweep_memory_ratio(small: int, large: int, duration: float | None) -> dict:
+    """``sweep_memory``: peak RSS of the robustness study with ``large`` draws over ``small``."""
+    rss = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (small, large):
+            argv = ["-m", "experiments.robustness", "--episodes", str(n), "--no-progress"]
+            argv += ["--out", f"{tmp}/{n}"]
+            if duration is not None:
+                argv += ["--set", f"episode.duration={duration}"]
+            rss[n], rc = peak_rss(argv)
+            if rc != 0:
+                return _ratio("sweep_memory", None, f"--episodes {n}: exit status {rc}")
+    return _ratio(
+        "sweep_memory",
+        rss[large] / rss[small],
+        episodes=[small, large],
+        peak_rss_MB=[rss[small] / 1e6, rss[large] / 1e6],
+        episode_duration_s=duration if duration is not None else "config",
     )
 
-    med = {k: v["median_s"] for k, v in results.items()}
+
+def run(
+    repeats: int = 5,
+    episodes: int = 64,
+    duration: float = 10.0,
+    *,
+    experiment: bool = True,
+    sweep: tuple[int, int, float | None] = (100, 400, None),
+) -> dict:
+    nthread = os.cpu_count() or 1
+    joint = EpisodeConfig(duration=duration)
+    task = dataclasses.replace(
+        joint, space="task", reference=ReferenceConfig(kind="circle"),
+        controller=ControllerConfig("ismc/sat"),
+    )  # fmt: skip
+    plant = prepare_plant(joint, build_plant())
+    tplant = prepare_plant(task, build_plant())
+    rec, trec = run_episode(joint, plant), run_episode(task, tplant)  # warm-up, and torques
+    mc = [episode_for(joint, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
+    mc_models = _plants(mc, None)
+    mc_recs = run_batch(mc, nthread=nthread)
+    log: dict[str, dict] = {}
+    med: dict[str, float] = {}
+
+    def timed(fns: dict[str, Callable[[], object]], reps: int) -> None:
+        for k, ts in interleaved(fns, reps).items():
+            med[k] = statistics.median(ts)
+            log[k] = {"median_s": med[k], "times_s": ts}
+            print(f"  {k}: median {med[k] * 1e3:.1f} ms over {reps}", flush=True)
+
+    n_steps = rec.meta["substeps"] * len(rec.t)
+    print(f"benchmark: {n_steps} physics steps per episode, {nthread} threads", flush=True)
+    timed(
+        {
+            "floor": open_loop([plant], [rec], 1),
+            "joint": lambda: run_episode(joint, plant),
+            "task_floor": open_loop([tplant], [trec], 1),
+            "task": lambda: run_episode(task, tplant),
+        },
+        repeats,
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        from puma_ismc.logs import write_mcap
+
+        path = Path(tmp) / "episode.mcap"
+        timed({"mcap": lambda: write_mcap(rec, path, model=plant)}, repeats)
+        mcap_bytes = path.stat().st_size
+    timed({"closed_form": lambda: run_episode(joint, engine="closed_form")}, max(1, repeats // 2))
+    timed(
+        {
+            "batch_floor": open_loop(mc_models, mc_recs, nthread),
+            "batch": lambda: run_batch(mc, nthread=nthread),
+        },
+        max(1, min(3, repeats)),
+    )
+    mcap_ratio = med["mcap"] / med["joint"]
     ratios = {
-        "b/a": med["b"] / med["a"],
-        "c/b": med["c"] / med["b"],
-        "d/b": med["d"] / med["b"],
-        "serial/batch": med["serial"] / med["batch"],
+        "joint/floor": _ratio("joint/floor", med["joint"] / med["floor"]),
+        "task/floor": _ratio("task/floor", med["task"] / med["task_floor"]),
+        "batch/floor": _ratio(
+            "batch/floor", med["batch"] / med["batch_floor"], episodes=episodes, nthread=nthread
+        ),
+        "mcap/episode": _ratio("mcap/episode", mcap_ratio, mcap_bytes=mcap_bytes),
+        "experiment/simulation": (
+            experiment_ratio()
+            if experiment
+            else _ratio("experiment/simulation", None, "not measured (skipped)")
+        ),
+        "closed_form/episode": _ratio("closed_form/episode", med["closed_form"] / med["joint"]),
+        "sweep_memory": sweep_memory_ratio(*sweep),
     }
-    verdicts = {
-        k: (v <= TARGETS[k][1]) if TARGETS[k][0] == "≤" else (v >= TARGETS[k][1])
-        for k, v in ratios.items()
-    }
+    mc_ = ratios["mcap/episode"]
+    if mc_["met"] and mcap_bytes > MCAP_MAX_BYTES * duration / 10.0:
+        mc_["met"] = False
+        mc_["note"] = f"file of {mcap_bytes / 1e6:.2f} MB > {MCAP_MAX_BYTES / 1e6:g} MB"
+    step_us = {k: med[k] / n_steps * 1e6 for k in ("floor", "joint", "task_floor", "task")}
     return {
-        "results": results,
         "ratios": ratios,
-        "targets": {k: f"{op} {v}" for k, (op, v) in TARGETS.items()},
-        "meets": verdicts,
-        "config": {"repeats": repeats, "episodes": episodes, "duration": duration},
+        "results": log,
+        "per_step_us": step_us,
+        "config": {
+            "repeats": repeats,
+            "episodes": episodes,
+            "duration_s": duration,
+            "nthread": nthread,
+            "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        },  # fmt: skip
         "versions": versions(),
     }
 
 
 def table(report: dict) -> str:
-    lines = [f"{'ratio':14s} {'measured':>9s}  {'target':8s} met", "-" * 40]
+    lines = [f"{'ratio':24s} {'measured':>9s}  {'target':8s} met", "-" * 50]
     for k, v in report["ratios"].items():
-        lines.append(
-            f"{k:14s} {v:9.2f}  {report['targets'][k]:8s} {'yes' if report['meets'][k] else 'NO'}"
-        )
+        x = "—" if v["measured"] is None else f"{v['measured']:.2f}"
+        met = {True: "yes", False: "NO", None: "—"}[v["met"]]
+        note = f"  ({v['note']})" if v.get("note") else ""
+        lines.append(f"{k:24s} {x:>9s}  {v['target']:8s} {met}{note}")
     return "\n".join(lines)
 
 
@@ -140,26 +280,34 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m experiments.benchmark", description=__doc__.split("\n")[0]
     )
+    ap.add_argument("--out", type=Path, default=Path("logs/benchmark"), help="benchmark.json here")
     ap.add_argument(
-        "--repeats", type=int, default=5, help="repeats per timing (median is reported)"
-    )
-    ap.add_argument("--episodes", type=int, default=64, help="Monte-Carlo episodes for (e)")
-    ap.add_argument("--duration", type=float, default=10.0, help="episode length, s")
-    ap.add_argument(
-        "--out", type=Path, default=Path("logs/benchmark"), help="folder for benchmark.json"
-    )
+        "--quick", action="store_true",
+        help="1 s episodes, 2 repeats, 8 batch episodes, a small sweep, no experiment run",
+    )  # fmt: skip
+    ap.add_argument("--repeats", type=int, default=None, help="repeats per timing (default 5)")
+    ap.add_argument("--episodes", type=int, default=None, help="batch episodes (default 64)")
+    ap.add_argument("--duration", type=float, default=None, help="episode length, s (default 10)")
     args = ap.parse_args(argv)
     for name in ("repeats", "episodes"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             ap.error(f"--{name} must be ≥ 1, got {getattr(args, name)}")
-    if not args.duration > 0:
+    if args.duration is not None and not args.duration > 0:
         ap.error(f"--duration must be > 0, got {args.duration}")
-    report = run(args.repeats, args.episodes, args.duration)
+    if args.quick:
+        report = run(
+            args.repeats or 2, args.episodes or 8, args.duration or 1.0, experiment=False,
+            sweep=(2, 8, 0.2),
+        )  # fmt: skip
+    else:
+        report = run(args.repeats or 5, args.episodes or 64, args.duration or 10.0)
+    if os.environ.get("OPENBLAS_CORETYPE"):
+        print(f"note: OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set (slows numpy)")
     print()
     print(table(report))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "benchmark.json"
-    path.write_text(json.dumps(report, indent=2))
+    path.write_text(json.dumps(report, indent=2, ensure_ascii=False))
     print(f"\nwrote {path}")
     return 0
 

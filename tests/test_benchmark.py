@@ -1,0 +1,34 @@
+"""The benchmark's report: every ratio of issue 11, with its target and verdict (no timing is
+asserted: times depend on the machine)."""
+
+import json
+
+import pytest
+
+from experiments.benchmark import PHASES_RE, TARGETS, _ratio, main, table
+
+
+@pytest.mark.slow
+def test_quick_benchmark_reports_every_ratio(tmp_path):
+    assert main(["--quick", "--repeats", "1", "--duration", "0.2", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "benchmark.json").read_text())
+    assert set(report["ratios"]) == set(TARGETS)
+    for name, r in report["ratios"].items():
+        assert set(r) >= {"measured", "target", "met"}
+        assert r["target"].startswith(TARGETS[name][0])
+        if r["measured"] is None:  # --quick skips the experiment run
+            assert r["met"] is None and r["note"]
+        else:
+            assert r["measured"] > 0 and isinstance(r["met"], bool)
+    assert report["ratios"]["experiment/simulation"]["measured"] is None
+    assert "joint/floor" in table(report)
+
+
+def test_ratio_verdicts_and_the_phases_line():
+    assert _ratio("joint/floor", 1.5)["met"] is True
+    assert _ratio("closed_form/episode", 2.0)["met"] is False
+    r = _ratio("experiment/simulation", None, "not measured")
+    assert r["met"] is None and r["note"] == "not measured"
+    line = "phases: simulation 3.25 s, analysis 1 s, figures 2 s, mcap 0.5 s, html 0.1 s, total 7 s"
+    m = PHASES_RE.search(f"something\n{line}\nmore")
+    assert m is not None and float(m.group(1)) == 3.25
