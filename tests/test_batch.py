@@ -81,3 +81,22 @@ def test_invalid_config_in_batch_fails_before_running():
     bad = EpisodeConfig(space="task")  # constant reference in task space
     with pytest.raises(ConfigError, match="space"):
         run_batch([EpisodeConfig(duration=0.1), bad])
+
+
+def test_task_kinematics_fast_path_same_bits_single_and_batch_and_equals_eq_25_26():
+    from puma_ismc import paper_model as pm
+    from puma_ismc.controllers.base import matvec, matvec_t
+
+    rng = np.random.default_rng(3)
+    q, qd, f = rng.uniform(-3, 3, (50, 3)), rng.normal(size=(50, 3)), 100 * rng.normal(size=(50, 3))
+    x, xd, jt = pm.task_kinematics(q, qd)
+    tau = jt(f)
+    for i in range(len(q)):
+        xi, xdi, jti = pm.task_kinematics(q[i], qd[i])
+        np.testing.assert_array_equal(xi, x[i])
+        np.testing.assert_array_equal(xdi, xd[i])
+        np.testing.assert_array_equal(jti(f[i]), tau[i])
+    J = pm.jacobian(q)
+    np.testing.assert_allclose(x, pm.forward_kinematics(q), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(xd, matvec(J, qd), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(tau, matvec_t(J, f), rtol=0, atol=1e-12)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -85,16 +86,38 @@ def group_key(cfg: EpisodeConfig, plan: Plan) -> tuple:
     return (spec.cls, _freeze(fixed), cfg.space, cfg.physics, cfg.duration, cfg.max_qd)
 
 
+#: Compiled plants kept for reuse, by variation and physics settings: a sweep runs each draw
+#: for every controller, and compiling one costs ≈ 6 ms, as much as 700 steps of the arm.
+PLANT_CACHE_SIZE = 256
+_plant_cache: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
+
+
+def _plant(c: EpisodeConfig) -> mujoco.MjModel:
+    """The compiled plant of ``c`` (its variation, timestep and integrator), from the cache of
+    the last ``PLANT_CACHE_SIZE``; plants are never changed after :func:`prepare_plant`."""
+    key = (c.variation.payload_mass, c.variation.mass_scale, c.physics.timestep,
+           c.physics.integrator)  # fmt: skip
+    m = _plant_cache.get(key)
+    if m is None:
+        m = prepare_plant(c, build_plant(ModelVariation(*key[:2])))
+        _plant_cache[key] = m
+        while len(_plant_cache) > PLANT_CACHE_SIZE:
+            _plant_cache.popitem(last=False)
+    else:
+        _plant_cache.move_to_end(key)
+    return m
+
+
 def _plants(cfgs: Sequence[EpisodeConfig], model: mujoco.MjModel | None) -> list[mujoco.MjModel]:
     """One compiled plant per distinct variation (``model``, if given, serves every episode)."""
+    if model is None:
+        return [_plant(c) for c in cfgs]
     cache: dict = {}
     models = []
     for c in cfgs:
         key = (c.variation.payload_mass, c.variation.mass_scale)
         if key not in cache:
-            cache[key] = prepare_plant(
-                c, model if model is not None else build_plant(ModelVariation(*key))
-            )
+            cache[key] = prepare_plant(c, model)
         models.append(cache[key])
     return models
 
