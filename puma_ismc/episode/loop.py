@@ -50,16 +50,16 @@ def run_loop(
     ref_pos: np.ndarray,
     ref_vel: np.ndarray,
     ref_acc: np.ndarray,
-    neg_load: np.ndarray,
-    changes: set[int],
+    neg_load: dict[int, np.ndarray],
     max_qd: float,
     ctrl_cols: slice,
     on_step: Callable[[int], None] | None = None,
 ) -> LoopResult:
     """Run ``controller`` on ``stepper`` for ``len(t)`` control steps.
 
-    ``noise_*``, ``ref_*`` and ``neg_load`` have one row per step, (n, 3) for one episode and
-    (n, B, 3) for a batch; ``ctrl_cols`` locates ctrl in the stepper's state rows. Exceptions
+    ``noise_*`` and ``ref_*`` have one row per step, (n, 3) for one episode and (n, B, 3) for a
+    batch; ``neg_load`` maps each step at which the load changes (and step 0) to −τ_l, (3,) or
+    (B, 3) N·m; ``ctrl_cols`` locates ctrl in the stepper's state rows. Exceptions
     of the controller or of ``on_step`` (and Ctrl-C) are returned in ``exc``, with the steps
     that completed, so that the caller can keep them.
     """
@@ -119,7 +119,7 @@ def run_loop(
     ts = t.tolist()
     rows_q, rows_qd = list(noise_q), list(noise_qd)
     rows_pos, rows_vel, rows_acc = list(ref_pos), list(ref_vel), list(ref_acc)
-    loads = {k: neg_load[k] for k in changes if k < n}
+    loads = {k: row for k, row in neg_load.items() if k < n}
     dst: list[tuple[str, np.ndarray]] = []  # (signal, (n, ...) view of its buffer)
     k = 0
     try:

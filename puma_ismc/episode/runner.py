@@ -147,7 +147,7 @@ def _run_group(
         rows = {f: getattr(p0, f) for f in ("noise_q", "noise_qd")}
         ref = p0.ref
         ref_rows = (ref.pos, ref.vel, ref.acc)
-        neg_load = -p0.load
+        neg_load = {k: -p0.load[k] for k in p0.load_changes()}
     else:
         if spec.batchable:
             gains = {g: np.array([[p.params[g]] for p in plans]) for g in spec.gain_names()}
@@ -168,12 +168,20 @@ def _run_group(
             """(n, B, ...) from each plan's (n, ...) array."""
             return np.stack([get(p) for p in plans], axis=1)
 
+        def shared(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
+            """(n, B, ...): a broadcast view when every plan has the same rows (a constant
+            reference), else stacked."""
+            a0 = get(p0)
+            if all(np.array_equal(get(p), a0) for p in plans[1:]):
+                return np.broadcast_to(a0[:, None], (a0.shape[0], B, *a0.shape[1:]))
+            return stack(get)
+
         rows = {f: stack(lambda p, f=f: getattr(p, f)) for f in ("noise_q", "noise_qd")}
-        ref_rows = tuple(stack(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
-        neg_load = -stack(lambda p: p.load)
-    changes = set().union(*(p.load_changes() for p in plans))
+        ref_rows = tuple(shared(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
+        changes = set().union(*(p.load_changes() for p in plans))
+        neg_load = {k: -np.stack([p.load[k] for p in plans]) for k in changes}
     res = run_loop(
-        stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load, changes,
+        stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load,
         cfgs[0].max_qd, state_slices(models[0])["ctrl"], on_step,
     )  # fmt: skip
     recs = []
