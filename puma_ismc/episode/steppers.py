@@ -85,12 +85,15 @@ class BatchStepper:
         if len(cols) and (np.diff(cols) == 1).all():  # a slice copies without a temporary
             cols = slice(int(cols[0]), int(cols[-1]) + 1)
         self.tau = np.empty((B, n, m.nu))
-        self._ids: np.ndarray | None = None  # None: every simulation
+        # the simulations to step (None: every one), in a cell rather than on self: a closure
+        # over self would make a reference cycle that keeps the batch's arrays until a full GC
+        self._ids: list[np.ndarray | None] = [None]
+        ids = self._ids
         state, force, rows, taus = batch.state, batch.bind("actuator_force"), self.state, self.tau
 
         def advance(k: int) -> None:
             rows[:, k] = state[:, cols]
-            batch.step(self._ids, nstep=substeps)
+            batch.step(ids[0], nstep=substeps)
             taus[:, k] = force
 
         self.advance = advance
@@ -99,7 +102,7 @@ class BatchStepper:
         return self.batch.warning[:, list(BAD_STATE_WARNINGS), 1].sum(axis=1)
 
     def keep(self, alive: np.ndarray) -> None:
-        self._ids = None if alive.all() else np.nonzero(alive)[0]
+        self._ids[0] = None if alive.all() else np.nonzero(alive)[0]
 
 
 class ClosedFormStepper:
@@ -125,14 +128,16 @@ class ClosedFormStepper:
             """q̈ from eq. 24 (rad/s²), τ net of the load (N·m); (3,) or (B, 3)."""
             return np.linalg.solve(pm.mass_matrix(q), (tau - pm.bias(q, qd))[..., None])[..., 0]
 
+        state, taus, ctrl, qfrc = self.state, self.tau, self.ctrl, self.qfrc  # no cycle via self
+
         def advance(k: int) -> None:
-            row = self.state[:, k]
+            row = state[:, k]
             row[:, sl["time"]] = k * substeps * h
             row[:, sl["qpos"]], row[:, sl["qvel"]] = q, qd
-            row[:, sl["ctrl"]], row[:, sl["qfrc_applied"]] = self.ctrl, self.qfrc
-            tau = np.minimum(np.maximum(self.ctrl, -lim), lim)  # the actuators' ctrlrange
-            self.tau[:, k] = tau
-            net = tau + self.qfrc
+            row[:, sl["ctrl"]], row[:, sl["qfrc_applied"]] = ctrl, qfrc
+            tau = np.minimum(np.maximum(ctrl, -lim), lim)  # the actuators' ctrlrange
+            taus[:, k] = tau
+            net = tau + qfrc
             for _ in range(substeps):
                 k1v, k1a = qd.copy(), acc(q, qd, net)
                 k2v = qd + 0.5 * h * k1a
