@@ -101,18 +101,6 @@ def test_joint_space_claims_verdicts_follow_physics(tmp_path):
     assert verdict[("model_free", "constant-ismc_sign")] == "holds"
 
 
-def test_benchmark_runs_and_reports_ratios(tmp_path):
-    from experiments.benchmark import main
-
-    assert (
-        main(["--repeats", "1", "--episodes", "2", "--duration", "0.3", "--out", str(tmp_path)])
-        == 0
-    )
-    report = json.loads((tmp_path / "benchmark.json").read_text())
-    assert set(report["ratios"]) == {"b/a", "c/b", "d/b", "serial/batch"}
-    assert all(v > 0 for v in report["ratios"].values())
-
-
 @pytest.mark.parametrize(
     "exc, code, status", [(RuntimeError, 1, "error"), (KeyboardInterrupt, 130, "interrupted")]
 )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -82,16 +83,38 @@ def group_key(cfg: EpisodeConfig, plan: Plan) -> tuple:
     return (spec.cls, _freeze(fixed), cfg.space, cfg.physics, cfg.duration, cfg.max_qd)
 
 
+#: Compiled plants kept for reuse, by variation and physics settings: a sweep runs each draw
+#: for every controller, and compiling one costs ≈ 6 ms, as much as 700 steps of the arm.
+PLANT_CACHE_SIZE = 256
+_plant_cache: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
+
+
+def _plant(c: EpisodeConfig) -> mujoco.MjModel:
+    """The compiled plant of ``c`` (its variation, timestep and integrator), from the cache of
+    the last ``PLANT_CACHE_SIZE``; plants are never changed after :func:`prepare_plant`."""
+    key = (c.variation.payload_mass, c.variation.mass_scale, c.physics.timestep,
+           c.physics.integrator)  # fmt: skip
+    m = _plant_cache.get(key)
+    if m is None:
+        m = prepare_plant(c, build_plant(ModelVariation(*key[:2])))
+        _plant_cache[key] = m
+        while len(_plant_cache) > PLANT_CACHE_SIZE:
+            _plant_cache.popitem(last=False)
+    else:
+        _plant_cache.move_to_end(key)
+    return m
+
+
 def _plants(cfgs: Sequence[EpisodeConfig], model: mujoco.MjModel | None) -> list[mujoco.MjModel]:
     """One compiled plant per distinct variation (``model``, if given, serves every episode)."""
+    if model is None:
+        return [_plant(c) for c in cfgs]
     cache: dict = {}
     models = []
     for c in cfgs:
         key = (c.variation.payload_mass, c.variation.mass_scale)
         if key not in cache:
-            cache[key] = prepare_plant(
-                c, model if model is not None else build_plant(ModelVariation(*key))
-            )
+            cache[key] = prepare_plant(c, model)
         models.append(cache[key])
     return models
 
@@ -121,7 +144,7 @@ def _run_group(
         rows = {f: getattr(p0, f) for f in ("noise_q", "noise_qd")}
         ref = p0.ref
         ref_rows = (ref.pos, ref.vel, ref.acc)
-        neg_load = -p0.load
+        neg_load = {k: -p0.load[k] for k in p0.load_changes()}
     else:
         if spec.batchable:
             gains = {g: np.array([[p.params[g]] for p in plans]) for g in spec.gain_names()}
@@ -142,14 +165,22 @@ def _run_group(
             """(n, B, ...) from each plan's (n, ...) array."""
             return np.stack([get(p) for p in plans], axis=1)
 
+        def shared(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
+            """(n, B, ...): a broadcast view when every plan has the same rows (a constant
+            reference), else stacked."""
+            a0 = get(p0)
+            if all(np.array_equal(get(p), a0) for p in plans[1:]):
+                return np.broadcast_to(a0[:, None], (a0.shape[0], B, *a0.shape[1:]))
+            return stack(get)
+
         rows = {f: stack(lambda p, f=f: getattr(p, f)) for f in ("noise_q", "noise_qd")}
-        ref_rows = tuple(stack(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
-        neg_load = -stack(lambda p: p.load)
-    changes = set().union(*(p.load_changes() for p in plans))
+        ref_rows = tuple(shared(lambda p, f=f: getattr(p.ref, f)) for f in ("pos", "vel", "acc"))
+        changes = set().union(*(p.load_changes() for p in plans))
+        neg_load = {k: -np.stack([p.load[k] for p in plans]) for k in changes}
     if callable(getattr(on_step, "bind", None)):  # e.g. the live stream: reads the stepper
         on_step.bind(stepper=stepper, controller=ctrl, plan=p0, model=models[0], config=cfgs[0])
     res = run_loop(
-        stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load, changes,
+        stepper, ctrl, p0.t, rows["noise_q"], rows["noise_qd"], *ref_rows, neg_load,
         cfgs[0].max_qd, state_slices(models[0])["ctrl"], on_step,
     )  # fmt: skip
     recs = []
