@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -68,18 +69,35 @@ def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
     if cfg.duration < p.control_period:
         raise ConfigError(f"duration = {cfg.duration}: must be at least one control period")
     if cfg.space == "task":  # the path's IK, from the reference's own branch (any q(0))
-        r = cfg.reference
-        # one period of the circle is the whole path (≤ 0.01 rad of phase between samples)
-        t = np.linspace(0.0, min(cfg.duration, 2 * np.pi / max(r.omega, 1e-9)), 629)
-        path = make_reference(cfg).sample(t).pos
-        try:
-            q0 = refs.inverse_kinematics(path[0], np.array(cfg.initial.ik_guess))
-            refs.joint_path(path, q0)
-        except refs.IKError as exc:
-            raise ConfigError(
-                f"reference.center = {list(r.center)}, reference.radius = {r.radius}: the arm "
-                f"cannot reach the whole path ({exc})"
-            ) from exc
+        _check_reachable(cfg.reference, cfg.duration, cfg.initial.ik_guess)
+
+
+@lru_cache(maxsize=64)
+def _check_reachable(r, duration: float, ik_guess: tuple[float, ...]) -> None:
+    """One period of the circle is the whole path (≤ 0.01 rad of phase between samples)."""
+    t = np.linspace(0.0, min(duration, 2 * np.pi / max(r.omega, 1e-9)), 629)
+    path = refs.Circle(r.center, r.radius, r.omega).sample(t).pos
+    try:
+        q0 = refs.inverse_kinematics(path[0], np.array(ik_guess))
+        refs.joint_path(path, q0)
+    except refs.IKError as exc:
+        raise ConfigError(
+            f"reference.center = {list(r.center)}, reference.radius = {r.radius}: the arm "
+            f"cannot reach the whole path ({exc})"
+        ) from exc
+
+
+@lru_cache(maxsize=16)
+def _task_joint_path(r, n: int, dt: float, ik_guess: tuple[float, ...]):
+    """The joint path of a task reference (IK of every sample from the branch nearest
+    ``ik_guess``) and its rates q̇_d = J⁻¹ ẋ_d (eq. 19): the same for every episode of that
+    reference, so computed once (read-only arrays)."""
+    ref = refs.Circle(r.center, r.radius, r.omega).sample(np.arange(n) * dt)
+    q0 = refs.inverse_kinematics(ref.pos[0], np.array(ik_guess))
+    q_ref = refs.joint_path(ref.pos, q0)
+    qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
+    q_ref.flags.writeable = qd_ref.flags.writeable = False
+    return q_ref, qd_ref
 
 
 def path_start(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
@@ -143,8 +161,7 @@ def plan_episode(cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = 
     load = StepLoad(cfg.load.time, torque, cfg.load.enabled).schedule(t)
     q0 = initial_state(cfg, ref)
     if cfg.space == "task":  # the joint path follows the reference's branch, whatever q(0)
-        q_ref = refs.joint_path(ref.pos, path_start(cfg, ref))
-        qd_ref = np.einsum("nij,nj->ni", np.linalg.inv(pm.jacobian(q_ref)), ref.vel)
+        q_ref, qd_ref = _task_joint_path(cfg.reference, n, dt, tuple(cfg.initial.ik_guess))
     else:
         q_ref, qd_ref = ref.pos, ref.vel
     substeps = round(dt / cfg.physics.timestep)
