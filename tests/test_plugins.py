@@ -275,3 +275,30 @@ def test_unused_parameter_tables_are_refused():
     cfg = load_experiment(None, ["controllers=['pd_gravity']", "controller.params.Kp=300"])
     with pytest.raises(ConfigError, match="no controller of the list reads it"):
         cfg.episodes()
+
+
+class _ScalarAt:
+    """Returns a scalar (which would broadcast into every joint) at one step only."""
+
+    def __init__(self, at: int):
+        self.at, self.k = at, 0
+
+    def reset(self, shape):
+        self.k = 0
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        self.k += 1
+        return 1e6 if self.k - 1 == self.at else np.zeros(3)
+
+
+def test_a_wrong_shape_between_checks_is_caught_at_its_step():
+    rec = run_episode(EpisodeConfig(duration=2.0), controller=_ScalarAt(1234))
+    assert rec.status == "error" and "(step 1234)" in rec.message and len(rec.t) == 1234
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "closed_form"])
+def test_a_nan_torque_is_an_error_on_every_engine(engine):
+    # the closed form turns a NaN torque into a NaN state within the same step; the error is
+    # still the controller's, since the state it was given was finite
+    rec = run_episode(EpisodeConfig(duration=0.1), controller=_Bad("nan", 37), engine=engine)
+    assert rec.status == "error" and "(step 37)" in rec.message and "non-finite" in rec.message

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy import ndarray
 
 #: Steps between two health checks of the episodes (divergence, bad torques).
 CHECK_EVERY = 10
@@ -105,12 +106,15 @@ def run_loop(
         qd_max = np.abs(qvel).reshape(B, -1).max(axis=1)
         warn = warnings()
         for i in np.nonzero(alive)[0]:
-            # a blown-up state comes first: from a NaN state any controller returns NaN
+            if not finite[i].all():
+                j = lo + int(np.argmin(finite[i]))
+                # the controller's fault if the state it was given was finite; from a blown-up
+                # state any controller returns NaN, and that is a divergence
+                if np.isfinite(state[i, j, : ctrl_cols.start]).all():
+                    end(i, j, "error", _finite_message(j, t[j], cmd[i, j - lo]))
+                    continue
             if not (qd_max[i] < max_qd and warn[i] == 0):  # NaN fails the test too
                 end(i, k + 1, "diverged", _divergence_message(t[k], qd_max[i], max_qd, warn[i]))
-            elif not finite[i].all():
-                j = lo + int(np.argmin(finite[i]))
-                end(i, j, "error", _finite_message(j, t[j], cmd[i, j - lo]))
         if not alive.all():
             stepper.keep(alive)
         return not alive.any()
@@ -126,7 +130,9 @@ def run_loop(
         for k in range(n):
             u = controller(ts[k], qpos + rows_q[k], qvel + rows_qd[k], rows_pos[k], rows_vel[k],
                            rows_acc[k])  # fmt: skip
-            if k == 0 and np.shape(u) != expected:
+            # a torque of another shape would broadcast silently into ctrl: test every step
+            # (an ndarray's shape is a cheap tuple compare; anything else takes np.shape)
+            if u.shape != expected if u.__class__ is ndarray else np.shape(u) != expected:
                 check(k, u)
                 break
             ctrl_buf[:] = u
@@ -173,6 +179,7 @@ def _finite_message(k: int, t: float, u: np.ndarray) -> str:
 
 
 def _divergence_message(t: float, qd_max: float, bound: float, warnings: int) -> str:
+    """(The warnings are MuJoCo's bad qpos/qvel/qacc; the closed form has none.)"""
     return (
         f"diverged at t = {t:.3f} s: max |q̇| = {qd_max:.3g} rad/s (bound {bound:g}), "
         f"MuJoCo bad-state warnings {int(warnings)}"
