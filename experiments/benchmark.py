@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import re
 import statistics
@@ -143,16 +144,35 @@ def experiment_ratio(timeout: float = 900.0) -> dict:
     )
 
 
-def peak_rss(argv: list[str]) -> tuple[float, int]:
-    """Peak resident set (bytes) and exit status of ``python argv…`` (its own, from wait4)."""
-    p = subprocess.Popen(
-        [sys.executable, *argv], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    _, status, usage = os.wait4(p.pid, 0)
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.stderr is not None:
-        p.stderr.close()
-    return usage.ru_maxrss * 1024.0, p.returncode  # Linux: KiB
+#: Runs a module and, at exit, writes its own peak resident set (VmHWM of /proc/self/status)
+#: to the file named by $PUMA_ISMC_PEAK_RSS. Neither wait4's nor getrusage's ru_maxrss will do:
+#: Linux carries the forking parent's RSS into the child's ru_maxrss across exec, so a child of
+#: a big benchmark process would report the benchmark's size, whatever it did itself.
+_PEAK_WRAPPER = """
+import atexit, os, runpy, sys
+def _peak():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            open(os.environ["PUMA_ISMC_PEAK_RSS"], "w").write(line.split()[1])
+atexit.register(_peak)
+sys.argv = sys.argv[1:]
+runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
+"""
+
+
+def peak_rss(module: str, args: list[str], tmp: str) -> tuple[float, int]:
+    """Peak resident set (bytes) of ``python -m module args…`` itself, and its exit status."""
+    out = os.path.join(tmp, "peak_rss")
+    env = {**os.environ, "PUMA_ISMC_PEAK_RSS": out}
+    p = subprocess.run(
+        [sys.executable, "-c", _PEAK_WRAPPER, module, *args], cwd=ROOT, env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        kib = float(Path(out).read_text())
+    except (OSError, ValueError):
+        return math.nan, p.returncode or 1
+    return kib * 1024.0, p.returncode
 
 
 def sweep_memory_ratio(small: int, large: int, duration: float | None) -> dict:
@@ -160,11 +180,10 @@ def sweep_memory_ratio(small: int, large: int, duration: float | None) -> dict:
     rss = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in (small, large):
-            argv = ["-m", "experiments.robustness", "--episodes", str(n), "--no-progress"]
-            argv += ["--out", f"{tmp}/{n}"]
+            argv = ["--episodes", str(n), "--no-progress", "--out", f"{tmp}/{n}"]
             if duration is not None:
                 argv += ["--set", f"episode.duration={duration}"]
-            rss[n], rc = peak_rss(argv)
+            rss[n], rc = peak_rss("experiments.robustness", argv, tmp)
             if rc != 0:
                 return _ratio("sweep_memory", None, f"--episodes {n}: exit status {rc}")
     return _ratio(
