@@ -1,5 +1,5 @@
 """Compatibility module: the Foxglove live stream lives in :mod:`puma_ismc.viewers.live`
-(``experiments/common.py`` calls ``live.stream_live``)."""
+(``from puma_ismc import live`` keeps working for scripts written before the split)."""
 
 from puma_ismc.viewers.live import (
     DEFAULT_PORT,

@@ -101,7 +101,7 @@ def static_torque(rec: Recording, window: float = 0.5, sel: np.ndarray | None = 
 #: paper's circle (10 N·m, Kp = 5000 N/m) = 0.5 mm. Fixed, so that a verdict does not move
 #: when another controller's gains change. Also the band of the load-recovery time.
 ZERO_ERROR = {"joint": 1e-3, "task": 5e-4}
-#: Settling bands reported (fractions of the step); the claims use 5 % (see report.py).
+#: Settling bands reported (fractions of the step); the claims use 5 % (see claims.py).
 SETTLING_BANDS = (0.02, 0.05, 0.10)
 #: The load-recovery time smooths |e| over this window (s): the true error jitters with the
 #: noise the controller feeds back, and one noisy sample must not count as "not recovered".

@@ -76,7 +76,7 @@ def test_fps_is_capped(rec):
 
 
 def test_replay_and_live_modules_keep_their_library_names():
-    """experiments/common.py uses these through ``puma_ismc.replay`` and ``puma_ismc.live``."""
+    """Scripts use these through ``puma_ismc.replay`` and ``puma_ismc.live``."""
     from puma_ismc import live
     from puma_ismc.viewers import live as viewers_live
 
