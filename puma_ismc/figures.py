@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from puma_ismc import metrics  # noqa: E402
 from puma_ismc import paper_model as pm  # noqa: E402
 from puma_ismc.controllers import resolve  # noqa: E402
 from puma_ismc.controllers.registry import PLUGIN_COLORS  # noqa: E402
@@ -169,19 +170,10 @@ def task_path(recs: list[Recording], path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _after_load(rec: Recording, margin: float = 1.0) -> np.ndarray:
-    """Rows of the steady window after the load transient (the chattering window)."""
-    c = rec.config.load
-    t0 = c.time + margin if c.enabled and c.time <= rec.t[-1] else rec.t[-1] - 4.0
-    return rec.t >= t0
-
-
 def torque_psd(recs: list[Recording], quiet: list[Recording], path: Path, title: str) -> Path:
     """Torque PSD per controller (Welch, joints summed) after the load: noise on (solid) and
     its noise-off twin (dotted). A peak shared by every controller is the sensor noise's; one
     that survives without noise is the switching's own."""
-    from scipy.signal import welch
-
     fig, ax = plt.subplots(figsize=(10, 5.5))
     twins = {q.name.split("~")[0]: q for q in quiet}
     for r in recs:
@@ -189,9 +181,8 @@ def torque_psd(recs: list[Recording], quiet: list[Recording], path: Path, title:
         for rec, ls, suffix in ((r, "-", ""), (twins.get(r.name), ":", " (noise off)")):
             if rec is None:
                 continue
-            sel = _after_load(rec)
-            f, p = welch(rec.tau[sel, :3], fs=1.0 / rec.dt, nperseg=min(1024, sel.sum()), axis=0)
-            ax.semilogy(f[1:], p.sum(axis=1)[1:] + 1e-16, color=st["color"], ls=ls, lw=1.0,
+            f, p = metrics.torque_psd(rec, metrics.chattering_window(rec))
+            ax.semilogy(f[1:], p[1:] + 1e-16, color=st["color"], ls=ls, lw=1.0,
                         label=st["label"] + suffix)  # fmt: skip
     ax.axvline(50.0, color="0.5", lw=0.7, ls="--")
     ax.set_xlabel("frequency (Hz)")

@@ -151,36 +151,61 @@ def load_recovery(t: np.ndarray, err: np.ndarray, t_load: float, band: float, dt
     return float(t[after][outside[-1] + 1] - t_load)
 
 
+def surface_pole(params: dict) -> float | None:
+    """The slow pole λ (1/s) of a controller's sliding surface s = ė + λ e: K of the ISMC (and
+    of super-twisting), Kp/Kd of PD plus gravity; None for a controller with neither."""
+    if "K" in params:
+        return float(params["K"])
+    if "Kp" in params and "Kd" in params:
+        return float(params["Kp"] / params["Kd"])
+    return None
+
+
 def sliding_variable(rec: Recording) -> np.ndarray | None:
-    """The controller's s: its ``s`` signal, else ė + λ e of the measured error with λ = K or
-    Kp/Kd of its parameters (PD's sliding variable); None if neither exists."""
+    """The controller's s: its ``s`` signal, else ė + λ e of the measured error with λ its
+    :func:`surface_pole` (PD's sliding variable); None if neither exists."""
     if "s" in rec.signals:
         return rec.signals["s"]
-    p = rec.meta.get("controller", {}).get("params", {})
-    lam = p.get("K") if "K" in p else (p["Kp"] / p["Kd"] if "Kp" in p and "Kd" in p else None)
+    lam = surface_pole(rec.meta.get("controller", {}).get("params", {}))
     return None if lam is None else rec.ed_meas + lam * rec.e_meas
 
 
-def chattering(rec: Recording, t_from: float) -> dict:
-    """Chattering as sliding-mode papers measure it, over t ≥ ``t_from`` (a steady window):
-    total variation Σ|Δτ|/T (N·m/s), RMS of Δτ (N·m), the torque PSD (Welch, summed over the
-    joints) with its peak frequency (Hz, above 1 Hz) and its power above HF_HZ (N·m²), and the
-    zero-crossing rate of s (1/s, mean over the axes). tv and rms_dtau are the largest over the
-    joints. NaN where the window is too short."""
+#: The keys of :func:`chattering` (N·m/s, N·m, Hz, N·m², 1/s).
+CHATTER_KEYS = ("tv", "rms_dtau", "psd_peak_hz", "hf_power", "s_zero_crossings_per_s")
+
+
+def chattering_window(rec: Recording) -> np.ndarray:
+    """Rows of the steady window after the load transient: from the load time plus
+    CHATTER_AFTER_LOAD_S to the end, or the last 4 s of an episode without a load."""
+    if load_applied(rec):
+        return rec.t >= rec.config.load.time + CHATTER_AFTER_LOAD_S
+    return rec.t >= rec.t[-1] - 4.0
+
+
+def torque_psd(rec: Recording, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD of the joint torques over the rows ``sel`` (1024-sample segments at most),
+    summed over the joints: frequencies (Hz) and PSD (N²·m²/Hz)."""
     from scipy.signal import welch
 
-    sel = rec.t >= t_from
+    tau = rec.tau[sel, :3]
+    f, p = welch(tau, fs=1.0 / rec.dt, nperseg=min(1024, len(tau)), axis=0, detrend="constant")
+    return f, p.sum(axis=1)
+
+
+def chattering(rec: Recording) -> dict:
+    """Chattering as sliding-mode papers measure it, over the :func:`chattering_window`:
+    total variation Σ|Δτ|/T (N·m/s), RMS of Δτ (N·m), the torque PSD (:func:`torque_psd`) with
+    its peak frequency (Hz, above 1 Hz) and its power above HF_HZ (N·m²), and the zero-crossing
+    rate of s (1/s, mean over the axes). tv and rms_dtau are the largest over the joints. NaN
+    where the window is too short."""
+    sel = chattering_window(rec)
     tau = rec.tau[sel, :3]
     n = len(tau)
-    nan = {k: math.nan for k in ("tv", "rms_dtau", "psd_peak_hz", "hf_power",
-                                  "s_zero_crossings_per_s")}  # fmt: skip
     if n < 64:
-        return nan
-    dt = rec.dt
-    T = n * dt
+        return dict.fromkeys(CHATTER_KEYS, math.nan)
+    T = n * rec.dt
     d = np.diff(tau, axis=0)
-    f, p = welch(tau, fs=1.0 / dt, nperseg=min(1024, n), axis=0, detrend="constant")
-    total = p.sum(axis=1)
+    f, total = torque_psd(rec, sel)
     above1 = f > 1.0
     out = {
         "tv": float((np.abs(d).sum(axis=0) / T).max()),
@@ -201,14 +226,13 @@ def _undefined(rec: Recording) -> dict:
     """The metrics of an episode that ended before its first step: every value NaN."""
     nan3, win = [math.nan] * 3, {"mean": [math.nan] * 3, "max": [math.nan] * 3,
                                  "rms": [math.nan] * 3}  # fmt: skip
-    keys = ("tv", "rms_dtau", "psd_peak_hz", "hf_power", "s_zero_crossings_per_s")
     return {
         "status": rec.status, "message": rec.message, "space": rec.config.space,
         "unit": "m" if rec.config.space == "task" else "rad", "step": nan3,
         "starts_on_reference": False, "load_applied": False, "overshoot_pct": nan3,
         **{f"settling_{round(b * 100)}pct_s": nan3 for b in SETTLING_BANDS},
         "pre_load": win, "post_load": win, "velocity_pre_load": win, "load_recovery_s": math.nan,
-        "chattering": dict.fromkeys(keys, math.nan), "load_peak": nan3, "IAE": nan3,
+        "chattering": dict.fromkeys(CHATTER_KEYS, math.nan), "load_peak": nan3, "IAE": nan3,
         "ISE": nan3, "ITAE": nan3, "peak_torque_Nm": nan3, "saturation_s": nan3,
         "moving_reference": rec.config.reference.kind != "constant",
         "steady_pre_load": math.nan, "steady_post_load": math.nan,
@@ -251,7 +275,7 @@ def compute(rec: Recording) -> dict:
         "load_recovery_s": load_recovery(t, err, t_load, ZERO_ERROR[cfg.space], dt)
         if applied
         else math.nan,
-        "chattering": chattering(rec, t_load + CHATTER_AFTER_LOAD_S if applied else t[-1] - 4.0),
+        "chattering": chattering(rec),
         "load_peak": (np.abs(err[~pre]).max(axis=0).tolist() if (~pre).any() else [math.nan] * 3),
         "IAE": (np.abs(err).sum(axis=0) * dt).tolist(),
         "ISE": ((err**2).sum(axis=0) * dt).tolist(),

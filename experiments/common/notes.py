@@ -11,6 +11,7 @@ from puma_ismc import paper_model as pm
 from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import ExperimentConfig
 from puma_ismc.episode import Recording
+from puma_ismc.metrics import surface_pole
 from puma_ismc.report import show
 
 
@@ -65,7 +66,7 @@ def failure_notes(result: RunResult) -> list[str]:
                 )
     if ClaimId.SETTLING_TIME in ids:
         slow = [c for c in failed if c.id is ClaimId.SETTLING_TIME]
-        lams = sorted({_pole(by[c.episode]) for c in slow} - {None})
+        lams = sorted({surface_pole(_params(by[c.episode])) for c in slow} - {None})
         for lam in lams:
             out.append(
                 f"- **settling < 0.5 s** ({len(slow)} episodes): on the sliding surface "
@@ -114,13 +115,3 @@ def failure_notes(result: RunResult) -> list[str]:
     if ClaimId.COMPLETES in ids:
         out.append("- **divergence or a bad torque**: see the episode's message in `metrics.json`.")
     return out
-
-
-def _pole(rec: Recording) -> float | None:
-    """The slow pole (1/s) of the sliding surface: K of the ISMC, Kp/Kd of PD."""
-    p = _params(rec)
-    if "K" in p:
-        return float(p["K"])
-    if "Kp" in p and "Kd" in p:
-        return float(p["Kp"] / p["Kd"])
-    return None

@@ -14,7 +14,7 @@ from experiments.common.cli import json_safe
 from puma_ismc import figures, report
 from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import ExperimentConfig, to_dict
-from puma_ismc.metrics import SETTLING_BANDS, largest
+from puma_ismc.metrics import CHATTER_KEYS, SETTLING_BANDS, largest, surface_pole
 from puma_ismc.provenance import versions
 
 
@@ -98,7 +98,7 @@ def settling_table(sim) -> str:
     rows = []
     for r in sim.episodes:
         m, p = r.metrics[0], r.recording.config.controller.params
-        lam = p.get("K") if "K" in p else (p["Kp"] / p["Kd"] if "Kd" in p else None)
+        lam = surface_pole(p)
         if m.get("starts_on_reference"):
             continue
         cells = [r.config.name]
@@ -113,7 +113,6 @@ def settling_table(sim) -> str:
 
 
 def chattering_table(sim) -> str:
-    keys = ("tv", "rms_dtau", "psd_peak_hz", "hf_power", "s_zero_crossings_per_s")
     header = ["episode", "TV (N·m/s)", "RMS Δτ (N·m)", "PSD peak (Hz)", "power > 50 Hz (N·m²)",
               "s crossings (1/s)"]  # fmt: skip
     rows = []
@@ -122,7 +121,7 @@ def chattering_table(sim) -> str:
             if m is None:
                 continue
             c = m["chattering"]
-            rows.append([f"{r.config.name} ({tag})"] + [report._fmt(c[k]) for k in keys])
+            rows.append([f"{r.config.name} ({tag})"] + [report._fmt(c[k]) for k in CHATTER_KEYS])
     return report.markdown_table(header, rows)
 
 
