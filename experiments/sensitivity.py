@@ -38,6 +38,7 @@ import numpy as np  # noqa: E402
 
 from experiments.common.cli import CONFIG_DIR, make_out  # noqa: E402
 from experiments.common.outputs import write_json  # noqa: E402
+from experiments.common.simulation import seeded  # noqa: E402
 from puma_ismc.claims import mean_ci  # noqa: E402
 from puma_ismc.config import ConfigError, load_experiment, to_dict  # noqa: E402
 from puma_ismc.controllers import resolve  # noqa: E402
@@ -157,12 +158,14 @@ def main(argv: list[str] | None = None) -> int:
             cfg = load_experiment(CONFIG_DIR / f"{name}.toml", base + sets)
             eps = [e for e in cfg.episodes() if e.controller.name in controllers]
             for e in eps:
-                for s in range(cfg.seeds):
-                    episodes.append((i, dataclasses.replace(
-                        e, name=f"p{i}-{e.name}~s{s}", seed=cfg.seed + s)))  # fmt: skip
+                named = dataclasses.replace(e, name=f"p{i}-{e.name}")
+                episodes += [(i, c) for c in seeded(cfg, named, twin=False)]
         refs = [e for e in cfg0.episodes() if e.controller.name in refs_lines]
-        ref_eps = [dataclasses.replace(e, name=f"ref-{e.name}~s{s}", seed=cfg0.seed + s)
-                   for e in refs for s in range(cfg0.seeds)]  # fmt: skip
+        ref_eps = [
+            c
+            for e in refs
+            for c in seeded(cfg0, dataclasses.replace(e, name=f"ref-{e.name}"), twin=False)
+        ]
     except ConfigError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     out = make_out(ap, args.out, "sensitivity")

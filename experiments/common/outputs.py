@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.common.cli import json_safe
+from experiments.common.simulation import group
 from puma_ismc import figures, report
 from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import ExperimentConfig, to_dict
@@ -64,9 +65,8 @@ def episode_entry(res) -> dict:
 def chattering_figures(sim, out: Path) -> list[tuple[str, Path]]:
     """The torque PSD, s(t) near the surface and the phase portraits, per group."""
     figs = []
-    groups = dict.fromkeys(r.config.name.split("-", 1)[0] for r in sim.episodes)
-    for g in groups:
-        res = [r for r in sim.episodes if r.config.name.split("-", 1)[0] == g]
+    for g in dict.fromkeys(group(r.config) for r in sim.episodes):
+        res = [r for r in sim.episodes if group(r.config) == g]
         recs = [r.recording for r in res]
         quiet = [r.quiet for r in res if r.quiet is not None]
         cap = f"{g}: torque PSD after the load, noise on and off"

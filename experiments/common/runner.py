@@ -17,7 +17,7 @@ from pathlib import Path
 from experiments.common import outputs
 from experiments.common.cli import make_out, parser
 from experiments.common.notes import RunResult
-from experiments.common.simulation import claim_rows, simulate
+from experiments.common.simulation import claim_rows, group, simulate
 from puma_ismc import replay, report
 from puma_ismc.config import ConfigError, load_experiment, to_toml
 from puma_ismc.disturbances import ModelVariation, build_plant
@@ -125,9 +125,8 @@ def run_experiment(
 
     with phases("figures"):
         figs: list[tuple[str, Path]] = []
-        for prefix in dict.fromkeys(r.name.split("-", 1)[0] for r in recs):
-            grp = [r for r in recs if r.name.split("-", 1)[0] == prefix]
-            figs += figure_sets(prefix, grp, out)
+        for prefix in dict.fromkeys(group(r.config) for r in recs):
+            figs += figure_sets(prefix, [r for r in recs if group(r.config) == prefix], out)
         figs += outputs.chattering_figures(sim, out)
     summary = report.summary_rows(recs, metrics)
     md = outputs.report_markdown(

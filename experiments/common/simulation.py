@@ -52,13 +52,14 @@ def group(ep: EpisodeConfig) -> str:
     return ep.name.split("-", 1)[0]
 
 
-def _seeded(cfg: ExperimentConfig, ep: EpisodeConfig) -> list[EpisodeConfig]:
-    """The episode over the seeds (``cfg.seed + k``), then its noise-off twin."""
+def seeded(cfg: ExperimentConfig, ep: EpisodeConfig, twin: bool = True) -> list[EpisodeConfig]:
+    """The episode over the seeds (``cfg.seed + k``; the first keeps its name), then its
+    noise-off twin if ``twin`` and the config asks for one."""
     out = [
         dataclasses.replace(ep, seed=cfg.seed + k, name=ep.name if k == 0 else f"{ep.name}~s{k}")
         for k in range(cfg.seeds)
     ]
-    if cfg.noise_off_twins and ep.noise.enabled:
+    if twin and cfg.noise_off_twins and ep.noise.enabled:
         quiet = dataclasses.replace(ep.noise, enabled=False)
         out.append(dataclasses.replace(ep, name=ep.name + QUIET, noise=quiet))
     return out
@@ -87,12 +88,13 @@ def simulate(
     results: dict[str, EpisodeResult] = {}
     bound = claims.ROBUST_ERROR_FACTOR * ZERO_ERROR[cfg.space]
     for i, eps in enumerate(by_ctrl.values()):
-        batch = [c for ep in eps for c in _seeded(cfg, ep)]
+        runs = {ep.name: seeded(cfg, ep) for ep in eps}
         robust = [ep for ep in eps if group(ep) == first] if cfg.robustness_draws else []
-        batch += [c for ep in robust for c in _draws(cfg, ep)]
+        mc = {ep.name: _draws(cfg, ep) for ep in robust}
+        batch = [c for part in (*runs.values(), *mc.values()) for c in part]
         recs = {r.name: r for r in run_batch(batch)}
         for ep in eps:
-            seeds = [recs.pop(c.name) for c in _seeded(cfg, ep)]
+            seeds = [recs.pop(c.name) for c in runs[ep.name]]
             quiet = seeds.pop() if len(seeds) > cfg.seeds else None
             info = seeds[0].meta["controller"]
             ms = [compute(r) for r in seeds]
@@ -107,7 +109,7 @@ def simulate(
         for ep in robust:
             if results[ep.name].role == "reference":
                 continue
-            ms = [compute(recs.pop(c.name)) for c in _draws(cfg, ep)]
+            ms = [compute(recs.pop(c.name)) for c in mc[ep.name]]
             ok = sum(m["status"] == "ok" and m["steady_post_load"] <= bound for m in ms)
             out.robustness[ep.name] = (ok, len(ms))
         if progress is not None:
