@@ -34,6 +34,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from experiments.common import CONFIG_DIR, default_out, json_safe  # noqa: E402
+from experiments.common.cli import add_controller_option  # noqa: E402
 from puma_ismc.config import (  # noqa: E402
     ConfigError,
     ControllerTables,
@@ -129,14 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--scheduler", default="local", help="'local' (this process) or tcp://HOST:PORT (Dask)"
     )
-    ap.add_argument(
-        "--controller",
-        dest="controllers",
-        action="append",
-        default=[],
-        metavar="NAME",
-        help="add a controller (registered name or module:Class; repeatable)",
-    )
+    add_controller_option(ap)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument(
         "--resume", type=Path, default=None, metavar="DIR",

@@ -16,23 +16,14 @@ from puma_ismc import logs, replay
 from puma_ismc.config import ControllerConfig, EpisodeConfig, ReferenceConfig
 from puma_ismc.episode import prepare_plant, run_episode
 from puma_ismc.exceptions import ReplayError
-from puma_ismc.viewers import geometry
+from puma_ismc.viewers import geometry, screenshot
 from puma_ismc.viewers.html import SceneRecorder, write_html
 from puma_ismc.viewers.meshcat_draw import ROOT, body_path, draw, fixed_bodies, meshcat
 from puma_ismc.viewers.replay_scene import PALETTE, arm_colors, build_replay
 from puma_ismc.viewers.server import DEFAULT_PORT, MeshcatServer, serve
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--enable-unsafe-swiftshader",  # WebGL in software; never --disable-software-rasterizer
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+CHROMIUM = Path(screenshot.CHROMIUM)
+CHROMIUM_ARGS = list(screenshot.CHROMIUM_ARGS)  # the flags the screenshot tool runs with
 LINKS = ("link1", "link2", "link3")
 
 
@@ -574,10 +565,10 @@ def test_served_overlay_animates_in_chromium(browser, recs, overlay):
 def test_screenshot_of_the_overlay(browser, overlay, tmp_path):
     from PIL import Image
 
-    from puma_ismc.viewers.screenshot import screenshot
-
     page = write_html(overlay, tmp_path / "overlay.html")
-    png = screenshot(page, tmp_path / "shot.png", time=0.5, width=800, height=500, browser=browser)
+    png = screenshot.screenshot(
+        page, tmp_path / "shot.png", time=0.5, width=800, height=500, browser=browser
+    )
     img = Image.open(png)
     assert img.size == (800, 500) and png.stat().st_size < 300e3
     colours = np.asarray(img.convert("RGB")).reshape(-1, 3).astype(float) / 255

@@ -28,16 +28,7 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a config value, e.g. --set controller.ismc.K0=80 --set noise.enabled=false",
     )
-    ap.add_argument(
-        "--controller",
-        dest="controllers",
-        action="append",
-        default=[],
-        metavar="NAME",
-        help="add a controller to the config's list: a registered name (python -m "
-        "puma_ismc.controllers) or a class by import path, module:Class or file.py:Class; its "
-        "parameters come from [controller.params] (--set controller.params.Kp=300); repeatable",
-    )
+    add_controller_option(ap)
     ap.add_argument(
         "--seeds",
         type=int,
@@ -82,6 +73,20 @@ def parser(name: str, description: str) -> argparse.ArgumentParser:
         "--port", type=int, default=None, help="Meshcat port (default 7000 or next free)"
     )
     return ap
+
+
+def add_controller_option(ap: argparse.ArgumentParser) -> None:
+    """``--controller NAME`` (repeatable): controllers added to the config's list."""
+    ap.add_argument(
+        "--controller",
+        dest="controllers",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="add a controller to the config's list: a registered name (python -m "
+        "puma_ismc.controllers) or a class by import path, module:Class or file.py:Class; its "
+        "parameters come from [controller.params] (--set controller.params.Kp=300); repeatable",
+    )
 
 
 def json_safe(x):
