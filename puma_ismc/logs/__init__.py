@@ -34,7 +34,7 @@ from puma_ismc.exceptions import LogError
 from puma_ismc.logs.events import Event, episode_events
 from puma_ismc.logs.foxglove_scene import foxglove_primitives, scene_update
 from puma_ismc.logs.layout import LAYOUT_PATH, foxglove_layout, layout_json, write_layout
-from puma_ismc.logs.messages import iter_messages, json_fields, signal_fields
+from puma_ismc.logs.messages import iter_messages, signal_fields
 from puma_ismc.logs.protobuf import control_schema
 from puma_ismc.logs.reader import LoggedEpisode, TfTrack, read_episode
 from puma_ismc.logs.schemas import (
@@ -78,7 +78,6 @@ __all__ = [
     "foxglove_layout",
     "foxglove_primitives",
     "iter_messages",
-    "json_fields",
     "layout_json",
     "make_channels",
     "read_episode",

@@ -50,12 +50,6 @@ def signal_fields(rec: Recording) -> Fields:
     ]
 
 
-def json_fields(rec: Recording) -> dict[str, Fields]:
-    """(field name, array) of ``/control`` (topic → fields, in message order; the signals,
-    if any, under ``signals`` in :func:`signal_fields`)."""
-    return {"/control": [(k, rec.arrays[k]) for k in CONTROL_FIELDS]}
-
-
 def robot_description(m: mujoco.MjModel) -> bytes:
     """The ``/robot_description`` message: ``{"data": <URDF>}`` (JSON, ``std_msgs/String``)."""
     return json.dumps({"data": urdf.urdf_xml(m)}).encode()
