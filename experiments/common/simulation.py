@@ -18,7 +18,8 @@ import numpy as np
 from puma_ismc import claims
 from puma_ismc.claims import ClaimId, ClaimRow
 from puma_ismc.config import EpisodeConfig, ExperimentConfig
-from puma_ismc.episode import Recording, make_controller, plan_episode, run_batch
+from puma_ismc.episode import Recording, run_batch
+from puma_ismc.episode.plan import context, controller_spec
 from puma_ismc.metrics import ZERO_ERROR, compute
 from puma_ismc.sweep import draws, episode_for
 
@@ -117,9 +118,9 @@ def simulate(
     out.episodes = [results[ep.name] for ep in episodes]
     for r in out.episodes:
         if r.role == "subject":
-            plan = plan_episode(r.config)
+            spec, params = controller_spec(r.config)  # no need to plan a whole episode
             out.model_calls[r.config.name] = claims.model_calls(
-                lambda c=r.config, p=plan: make_controller(c, p), r.config.space
+                lambda c=r.config, s=spec, p=params: s.build(p, context(c)), r.config.space
             )
     return out
 
