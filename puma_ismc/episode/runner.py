@@ -109,14 +109,8 @@ def _plants(cfgs: Sequence[EpisodeConfig], model: mujoco.MjModel | None) -> list
     """One compiled plant per distinct variation (``model``, if given, serves every episode)."""
     if model is None:
         return [_plant(c) for c in cfgs]
-    cache: dict = {}
-    models = []
-    for c in cfgs:
-        key = (c.variation.payload_mass, c.variation.mass_scale)
-        if key not in cache:
-            cache[key] = prepare_plant(c, model)
-        models.append(cache[key])
-    return models
+    m = prepare_plant(cfgs[0], model)  # set up in place: one object for every episode
+    return [m] * len(cfgs)
 
 
 def _run_group(
