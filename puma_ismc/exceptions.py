@@ -36,3 +36,7 @@ class LogError(PumaIsmcError, RuntimeError):
 
 class ReplayError(PumaIsmcError, RuntimeError):
     """The Meshcat replay cannot be built or served."""
+
+
+class SchedulerError(PumaIsmcError, RuntimeError):
+    """The Dask scheduler of a sweep cannot be reached or has no workers; names the address."""

@@ -19,16 +19,13 @@ import numpy as np
 
 from puma_ismc.config import ConfigError, EpisodeConfig, LoadConfig, VariationConfig
 from puma_ismc.episode import Recording, run_batch
+from puma_ismc.exceptions import SchedulerError
 from puma_ismc.metrics import compute, largest
 
 #: Seconds to reach a Dask scheduler, then to wait for its first worker: a sweep on a cluster
 #: without workers fails within their sum (under a minute) with a message naming the address.
 CONNECT_TIMEOUT_S = 20.0
 WORKER_TIMEOUT_S = 30.0
-
-
-class SchedulerError(RuntimeError):
-    """The Dask scheduler cannot be reached or has no workers to run the sweep."""
 
 
 def _range(default: tuple[float, float], **meta) -> object:
