@@ -23,7 +23,7 @@ Corrections of the printed paper (each is repeated where the code uses it):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -296,6 +296,24 @@ def _sin_cos(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([math.sin(a) for a in vals]), np.array([math.cos(a) for a in vals])
 
 
+def task_kinematics_floats(
+    q: Sequence[float], qd: Sequence[float]
+) -> tuple[tuple[float, float, float], tuple[float, float, float], Callable[..., tuple]]:
+    """:func:`task_kinematics` of one episode on Python floats: x (m) and J q̇ (m/s) as tuples,
+    and F ↦ Jᵀ F (eq. 20) taking the three components of F (N) and returning three N·m."""
+    q1, q2, q3 = q
+    q23 = q2 + q3
+    S1, C1, S2, C2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    S23, C23 = math.sin(q23), math.cos(q23)
+    x, y, z, dr2, dr3, j21, j22 = _wrist_terms(S1, C1, S2, C2, S23, C23)
+    terms = (S1, C1, x, y, dr2, dr3, j21, j22)
+
+    def jac_t(f1: float, f2: float, f3: float) -> tuple:
+        return _jtf(*terms, f1, f2, f3)
+
+    return (x, y, z), _jqd(*terms, *qd), jac_t
+
+
 def task_kinematics(
     q: np.ndarray, qd: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]:
@@ -303,17 +321,12 @@ def task_kinematics(
     eq. 25's frame, for q, q̇ of shape (3,) (rad, rad/s) or (B, 3); the fast path of a
     task-space controller step (see the comment above :func:`_wrist_terms`)."""
     if np.ndim(q) == 1:
-        q1, q2, q3 = q.tolist()
-        q23 = q2 + q3
-        S1, C1, S2, C2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
-        S23, C23 = math.sin(q23), math.cos(q23)
-        x, y, z, dr2, dr3, j21, j22 = _wrist_terms(S1, C1, S2, C2, S23, C23)
-        terms = (S1, C1, x, y, dr2, dr3, j21, j22)
+        x, xd, jtf = task_kinematics_floats(q.tolist(), qd.tolist())
 
         def jac_t(f: np.ndarray) -> np.ndarray:
-            return np.array(_jtf(*terms, *f.tolist()))
+            return np.array(jtf(*f.tolist()))
 
-        return np.array((x, y, z)), np.array(_jqd(*terms, *qd.tolist())), jac_t
+        return np.array(x), np.array(xd), jac_t
     q = np.asarray(q, float)
     (S1, C1), (S2, C2) = _sin_cos(q[:, 0]), _sin_cos(q[:, 1])
     S23, C23 = _sin_cos(q[:, 1] + q[:, 2])

@@ -10,7 +10,7 @@ import pytest
 from puma_ismc.config import EpisodeConfig, LoadConfig
 from puma_ismc.controllers.ismc import ISMC
 from puma_ismc.controllers.registry import ControlContext
-from puma_ismc.controllers.switching import switch
+from puma_ismc.controllers.switching import switch, switch_float
 from puma_ismc.episode import Recording
 from puma_ismc.metrics import compute, steady_error
 
@@ -123,6 +123,52 @@ def test_switching_functions():
         switch("sat", 0.0)
     with pytest.raises(ValueError, match="sigmoid"):
         switch("sigmoid", 1.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kind", ["sign", "sat"])
+def test_float_switching_gives_the_array_form_bits(kind):
+    # the single-episode fast path uses the float form, a batch the array form: the bits must
+    # agree everywhere, at the edges of the boundary layer, at ±0, ±inf and NaN included
+    rng = np.random.default_rng(3)
+    s = np.concatenate([
+        [0.0, -0.0, 5.0, -5.0, np.nextafter(5.0, 6.0), np.inf, -np.inf, np.nan],
+        rng.standard_normal(2000) * 10.0,
+    ])  # fmt: skip
+    f = switch_float(kind, 5.0)
+    got = np.array([f(float(v)) for v in s])
+    np.testing.assert_array_equal(got, switch(kind, 5.0)(s))
+    assert switch_float("tanh", 5.0) is None  # numpy's vectorised tanh may round otherwise
+    with pytest.raises(ValueError, match="phi"):
+        switch_float("sat", -1.0)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [{"switching": "sat"}, {"switching": "sign"}, {"switching": "sat", "replaces": "term"},
+     {"switching": "sat", "alpha": 1.0}],
+)  # fmt: skip
+def test_ismc_float_law_equals_the_array_law_bit_for_bit(params):
+    # one episode runs the float form, a batch of one the array form, on the same errors
+    one, many = ISMC(**params), ISMC(**params)
+    one.reset((3,))
+    many.reset((1, 3))
+    assert one.law_floats is not None and many.law_floats is None
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        e, ed = rng.standard_normal(3) * 0.3, rng.standard_normal(3) * 3.0
+        tau = np.array(one.law_floats(e.tolist(), ed.tolist()))
+        np.testing.assert_array_equal(tau, many.law(e[None], ed[None])[0])
+        for name in ("s", "tau0"):
+            np.testing.assert_array_equal(one.signals()[name], many.signals()[name][0])
+
+
+@pytest.mark.parametrize("params", [{"switching": "tanh"}, {"alpha": 0.3}])
+def test_ismc_without_an_exact_float_form_runs_the_array_law(params):
+    c = ISMC(**params)
+    c.reset((3,))
+    assert c.law_floats is None
+    tau = c(0.0, np.full(3, 0.1), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    assert tau.shape == (3,) and np.isfinite(tau).all()
 
 
 @pytest.mark.parametrize("switching", ["sign", "sat", "tanh"])

@@ -20,6 +20,7 @@ The harness computes the tracking errors itself; no controller has to expose the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -93,9 +94,23 @@ class SpaceController:
         """A model-based torque added to the law's (N·m), or None for a model-free law."""
         return None
 
+    #: Optional, set by a subclass for one episode (``reset((n,))``): :meth:`law` on lists of
+    #: floats, giving the same bits. A (3,) step then costs a third of numpy's ufunc calls.
+    law_floats: Callable[[list[float], list[float]], list[float]] | None = None
+
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        floats = self.law_floats
         if self.space == "joint":
-            tau = self.law(q - ref_pos, qd - ref_vel)
+            if floats is not None:
+                tau = np.array(floats((q - ref_pos).tolist(), (qd - ref_vel).tolist()))
+            else:
+                tau = self.law(q - ref_pos, qd - ref_vel)
+        elif floats is not None:
+            # eq. 25 at q, J q̇ of eq. 19 and F ↦ Jᵀ F of eq. 20 in floats (the same bits)
+            x, xd, jtf = pm.task_kinematics_floats(q.tolist(), qd.tolist())
+            e = [a - b for a, b in zip(x, ref_pos.tolist(), strict=True)]
+            ed = [a - b for a, b in zip(xd, ref_vel.tolist(), strict=True)]
+            tau = np.array(jtf(*floats(e, ed)))
         else:
             # eq. 25 at q, J q̇ of eq. 19 and F ↦ Jᵀ F of eq. 20 from one set of sines/cosines
             x, xd, jac_t = pm.task_kinematics(q, qd)

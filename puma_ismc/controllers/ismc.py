@@ -15,6 +15,7 @@ Sign convention: the torque *subtracts* τ0, so at a steady state of eq. 24,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from puma_ismc.controllers.base import SpaceController
 from puma_ismc.controllers.registry import Variant, param, register
-from puma_ismc.controllers.switching import switch
+from puma_ismc.controllers.switching import switch, switch_float
 
 #: The paper's boundary layer: sgn(s) ≈ sat(s/5) (section 3).
 PAPER_PHI = 5.0
@@ -77,6 +78,23 @@ def _fast_switch(kind: str, phi: float | np.ndarray):
     return lambda s: tanh(s * inv)
 
 
+def _identity(x):
+    return x
+
+
+def _power(alpha: float):
+    """|s| ↦ |s|^α on arrays: √ for the paper's α = ½ (correctly rounded, like ``math.sqrt``),
+    the identity for α = 1, else ``np.power``."""
+    if alpha in _POWER_FLOAT:
+        return {0.5: np.sqrt, 1.0: _identity}[alpha]
+    a = np.asarray(alpha)  # a 0-d array: numpy converts a float operand on every call
+    return lambda x: np.power(x, a)
+
+
+#: |s| ↦ |s|^α on one float, for the α whose array form gives the same bits.
+_POWER_FLOAT = {0.5: math.sqrt, 1.0: _identity}
+
+
 def _variant(sw: str, label: str, color: str, ls: str) -> Variant:
     return Variant({"switching": sw}, label, {"color": color, "ls": ls})
 
@@ -111,8 +129,14 @@ class ISMC(SpaceController):
         self.switching = p.switching
         self._sw = _fast_switch(p.switching, p.phi)
         self._term = p.replaces == "term"
+        self._pow = _power(self.alpha)
         self._negK0 = -self.K0
-        self._alpha = np.asarray(self.alpha)  # a 0-d array: numpy converts a float per call
+        # the float form of eq. 10 (one episode, scalar gains), or None where it would not give
+        # the array form's bits: tanh, an α other than ½ or 1, per-episode gain arrays
+        scalar = all(np.ndim(g) == 0 for g in (self.K0, self.K1, self.K2, self.K, p.phi))
+        sw = switch_float(p.switching, float(p.phi)) if scalar else None
+        pw = (lambda a: 1.0) if self._term else _POWER_FLOAT.get(self.alpha)
+        self._float_parts = None if sw is None or pw is None else (sw, pw)
         self.reset()
 
     def reset(self, shape: tuple[int, ...] = (3,)) -> None:
@@ -120,15 +144,36 @@ class ISMC(SpaceController):
         self.s = np.zeros(shape)
         self.tau0 = np.zeros(shape)
         self._tau0_next = np.zeros(shape)
+        self.law_floats = None
+        if len(shape) == 1 and self._float_parts is not None:
+            self._tau0_next = [0.0] * shape[0]
+            self._float_gains = tuple(float(g) for g in (self.K, self._negK0, self.K1, self._dtK2))
+            self.law_floats = self._law_floats
 
     def law(self, e: np.ndarray, ed: np.ndarray) -> np.ndarray:
         s = ed + self.K * e
         # |s|^α sgn(s) of eq. 10–11, sgn replaced by the switching function; or the whole term
-        w = self._sw(s) if self._term else np.power(np.abs(s), self._alpha) * self._sw(s)
+        w = self._sw(s) if self._term else self._pow(np.abs(s)) * self._sw(s)
         self.s = s
         self.tau0 = tau0 = self._tau0_next
         self._tau0_next = tau0 + self._dtK2 * w  # forward Euler of τ̇0 = K2 |s|^α sgn(s)
         return self._negK0 * s - self.K1 * w - tau0
+
+    def _law_floats(self, e: list[float], ed: list[float]) -> list[float]:
+        """:meth:`law` on lists of floats, joint by joint: the same operations in the same
+        order, so the same bits (tested through the batch, which runs :meth:`law`)."""
+        K, negK0, K1, dtK2 = self._float_gains
+        sw, pw = self._float_parts  # type: ignore[misc]
+        self.tau0 = tau0 = self._tau0_next
+        n = len(e)
+        s, nxt, tau = [0.0] * n, [0.0] * n, [0.0] * n
+        for i in range(n):
+            si = ed[i] + K * e[i]
+            w = pw(abs(si)) * sw(si)
+            s[i], nxt[i] = si, tau0[i] + dtK2 * w
+            tau[i] = negK0 * si - K1 * w - tau0[i]
+        self.s, self._tau0_next = s, nxt
+        return tau
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"s": self.s, "tau0": self.tau0}
