@@ -4,8 +4,9 @@ Per control step (zero-order hold, 1 kHz by default) it adds the pre-drawn noise
 state, calls the controller with the measurement and the reference, commands the torque (the
 engine clamps it to the paper's limits through ``ctrlrange``), sets the load in
 ``qfrc_applied`` (the plant sees τ − τ_l) where it changes, records the controller's
-``signals()``, and advances the stepper. Every 10 steps it checks each episode: a torque of the
-wrong shape or not finite ends it with status "error" at the step that produced it; |q̇| above
+``signals()``, and advances the stepper. A torque of the wrong shape ends the episode with
+status "error" at once. Every ``CHECK_EVERY`` steps (25 ms at 1 kHz) it checks each episode: a
+torque that is not finite ends it with status "error" at the step that produced it; |q̇| above
 ``max_qd`` or a MuJoCo bad-state warning ends it as "diverged".
 
 Arrays are (3,) per step for one episode and (B, 3) for a batch: the same code runs both.
@@ -15,12 +16,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 from numpy import ndarray
 
-#: Steps between two health checks of the episodes (divergence, bad torques).
-CHECK_EVERY = 10
+#: Steps between two health checks of the episodes (divergence, bad torques): one check costs
+#: about 5 µs (a few numpy reductions), more than half a physics step of the arm.
+CHECK_EVERY = 25
 
 
 @dataclass
@@ -79,12 +82,7 @@ def run_loop(
         alive[i] = False
 
     state, warnings = stepper.state, stepper.warnings
-    isfinite, add_reduce, max_reduce, absolute = (
-        np.isfinite,
-        np.add.reduce,
-        np.maximum.reduce,
-        np.abs,
-    )
+    add_reduce, max_reduce, absolute = np.add.reduce, np.maximum.reduce, np.abs
 
     def check(k: int, u) -> bool:
         """Health of each episode after step k; True when none is left."""
@@ -98,7 +96,7 @@ def run_loop(
         # the comparison); the per-episode test below runs only when it fails
         if (
             isfinite(add_reduce(cmd, axis=None))
-            and max_reduce(absolute(qvel), axis=None) < max_qd
+            and float(max_reduce(absolute(qvel), axis=None)) < max_qd
             and not warnings().any()
         ):
             return False
@@ -126,10 +124,11 @@ def run_loop(
     loads = {k: row for k, row in neg_load.items() if k < n}
     dst: list[tuple[str, np.ndarray]] = []  # (signal, (n, ...) view of its buffer)
     k = 0
+    call = controller.__call__  # a bound method: calling it skips the type's call slot
     try:
         for k in range(n):
-            u = controller(ts[k], qpos + rows_q[k], qvel + rows_qd[k], rows_pos[k], rows_vel[k],
-                           rows_acc[k])  # fmt: skip
+            u = call(ts[k], qpos + rows_q[k], qvel + rows_qd[k], rows_pos[k], rows_vel[k],
+                     rows_acc[k])  # fmt: skip
             # a torque of another shape would broadcast silently into ctrl: test every step
             # (an ndarray's shape is a cheap tuple compare; anything else takes np.shape)
             if u.shape != expected if u.__class__ is ndarray else np.shape(u) != expected:
