@@ -8,6 +8,7 @@ section 3 prints them), times in s, torques in N·m.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import typing
@@ -462,11 +463,18 @@ def _convert(key: str, value: Any, tp: Any, meta: dict) -> Any:
     raise TypeError(f"unsupported config type {tp} for {key}")  # pragma: no cover
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints`` of a config class, resolved once (it compiles every string
+    annotation, which costs more than validating the values)."""
+    return typing.get_type_hints(cls)
+
+
 def from_dict(cls: type, data: dict, prefix: str = "") -> Any:
     """Build dataclass ``cls`` from a (TOML) dict, validating every value; unknown keys fail."""
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix.rstrip('.') or 'config'} must be a table, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
