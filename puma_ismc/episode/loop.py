@@ -38,10 +38,11 @@ class LoopResult:
 
 
 def _signal_buffers(sig: dict, B: int, n: int, batched: bool) -> dict[str, np.ndarray]:
+    """(n, B, ...) zeros per signal: time-major, so that each step writes one block."""
     out = {}
     for name, value in sig.items():
         shape = np.shape(value)[1:] if batched else np.shape(value)
-        out[str(name)] = np.zeros((B, n, *shape))
+        out[str(name)] = np.zeros((n, B, *shape))
     return out
 
 
@@ -141,7 +142,7 @@ def run_loop(
                 sig = get_signals()
                 if bufs is None:
                     bufs = _signal_buffers(sig, B, n, batched)
-                    dst = [(name, buf[0] if not batched else buf.swapaxes(0, 1))
+                    dst = [(name, buf[:, 0] if not batched else buf)
                            for name, buf in bufs.items()]  # fmt: skip
                 for name, rows in dst:
                     rows[k] = sig[name]
@@ -159,7 +160,7 @@ def run_loop(
         for i in np.nonzero(alive)[0]:
             end(i, k, kind, msg)  # step k did not complete
         res.exc = exc
-    res.signals = bufs or {}
+    res.signals = {name: buf.swapaxes(0, 1) for name, buf in (bufs or {}).items()}
     return res
 
 

@@ -81,20 +81,22 @@ class BatchStepper:
         self.batch = batch
         n, substeps = plans[0].n, plans[0].substeps
         cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
-        self.state = np.empty((B, n, len(cols)))
+        # stored time-major, (n, B, ...), so that each step writes one contiguous block; the
+        # (B, n, ...) views of the interface index the same memory
+        rows, taus = np.empty((n, B, len(cols))), np.empty((n, B, m.nu))
+        self.state, self.tau = rows.swapaxes(0, 1), taus.swapaxes(0, 1)
         if len(cols) and (np.diff(cols) == 1).all():  # a slice copies without a temporary
             cols = slice(int(cols[0]), int(cols[-1]) + 1)
-        self.tau = np.empty((B, n, m.nu))
         # the simulations to step (None: every one), in a cell rather than on self: a closure
         # over self would make a reference cycle that keeps the batch's arrays until a full GC
         self._ids: list[np.ndarray | None] = [None]
         ids = self._ids
-        state, force, rows, taus = batch.state, batch.bind("actuator_force"), self.state, self.tau
+        state, force = batch.state, batch.bind("actuator_force")
 
         def advance(k: int) -> None:
-            rows[:, k] = state[:, cols]
+            rows[k] = state[:, cols]
             batch.step(ids[0], nstep=substeps)
-            taus[:, k] = force
+            taus[k] = force
 
         self.advance = advance
 
