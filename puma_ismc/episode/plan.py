@@ -24,7 +24,11 @@ from puma_ismc.sensors import GaussianNoise
 
 
 def make_reference(cfg: EpisodeConfig) -> refs.Reference:
-    r = cfg.reference
+    return _reference(cfg.reference)
+
+
+def _reference(r) -> refs.Reference:
+    """The reference of a ``[reference]`` table (joint rad, or the task circle in m)."""
     if r.kind == "constant":
         return refs.ConstantJoint(r.q_c)
     if r.kind == "sinusoid":
@@ -100,6 +104,25 @@ def _task_joint_path(r, n: int, dt: float, ik_guess: tuple[float, ...]):
     return q_ref, qd_ref
 
 
+@lru_cache(maxsize=16)
+def _samples(r, n: int, dt: float) -> tuple[np.ndarray, refs.Samples]:
+    """The control times t = k·dt (s) and the reference sampled at them: the same for every
+    episode of that reference, so computed once (read-only arrays)."""
+    t = np.arange(n) * dt
+    ref = _reference(r).sample(t)
+    for a in (t, ref.pos, ref.vel, ref.acc):
+        a.flags.writeable = False
+    return t, ref
+
+
+@lru_cache(maxsize=16)
+def _joint_wrist_path(r, n: int, dt: float) -> np.ndarray:
+    """x_d = eq. 25 at a joint reference's samples (m), computed once like :func:`_samples`."""
+    x = pm.forward_kinematics(_samples(r, n, dt)[1].pos)
+    x.flags.writeable = False
+    return x
+
+
 def path_start(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
     """IK of the reference's first point on the branch nearest ``initial.ik_guess`` (rad)."""
     x0 = ref.pos[0] if cfg.space == "task" else pm.forward_kinematics(ref.pos[0])
@@ -131,6 +154,7 @@ class Plan:
     qd0: np.ndarray  #: rad/s
     q_ref: np.ndarray  #: joint reference (task space: IK of the path), (n, 3) rad
     qd_ref: np.ndarray  #: rad/s
+    x_ref: np.ndarray  #: wrist-centre reference (joint space: eq. 25 at q_ref), (n, 3) m
     controller: ControllerSpec  #: the resolved controller
     params: dict  #: its complete parameters
 
@@ -140,17 +164,20 @@ class Plan:
         return {0, *(np.nonzero(diff)[0] + 1).tolist()}
 
 
-def plan_episode(cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = None) -> Plan:
+def plan_episode(
+    cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = None, *, check: bool = True
+) -> Plan:
     """Validate ``cfg`` and sample its reference, noise (from ``cfg.seed``) and load.
 
     ``spec`` (optional) stands for a controller instance given directly: its name is not
-    resolved and its parameters are those of ``cfg.controller.params``."""
-    validate(cfg, check_controller=spec is None)
+    resolved and its parameters are those of ``cfg.controller.params``. ``check=False`` skips
+    :func:`validate`, for a config that has just passed it."""
+    if check:
+        validate(cfg, check_controller=spec is None)
     spec, params = (spec, dict(cfg.controller.params)) if spec else controller_spec(cfg)
     dt = cfg.physics.control_period
     n = int(math.floor(cfg.duration / dt + 1e-9))
-    t = np.arange(n) * dt
-    ref = make_reference(cfg).sample(t)
+    t, ref = _samples(cfg.reference, n, dt)
     rng = np.random.default_rng(cfg.seed)
     noise = GaussianNoise(
         math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
@@ -162,8 +189,10 @@ def plan_episode(cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = 
     q0 = initial_state(cfg, ref)
     if cfg.space == "task":  # the joint path follows the reference's branch, whatever q(0)
         q_ref, qd_ref = _task_joint_path(cfg.reference, n, dt, tuple(cfg.initial.ik_guess))
+        x_ref = ref.pos
     else:
         q_ref, qd_ref = ref.pos, ref.vel
+        x_ref = _joint_wrist_path(cfg.reference, n, dt)
     substeps = round(dt / cfg.physics.timestep)
     qd0 = np.array(cfg.initial.qd0)
-    return Plan(n, substeps, t, ref, nq, nqd, load, q0, qd0, q_ref, qd_ref, spec, params)
+    return Plan(n, substeps, t, ref, nq, nqd, load, q0, qd0, q_ref, qd_ref, x_ref, spec, params)

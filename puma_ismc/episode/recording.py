@@ -149,7 +149,7 @@ def finish(
         "tau": tau,
         "load": plan.load[sl],
         "x": pm.forward_kinematics(Q[:, :3]),
-        "x_ref": plan.ref.pos[sl] if cfg.space == "task" else pm.forward_kinematics(plan.q_ref[sl]),
+        "x_ref": plan.x_ref[sl],
         "saturated": np.abs(TAU_CMD) > pm.TORQUE_LIMITS[: m.nu],
         "state": state,
     }
