@@ -11,9 +11,12 @@ controller without ``batchable = True`` runs one instance per episode inside the
 from __future__ import annotations
 
 import dataclasses
+import os
+import threading
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any, Literal
 
 import mujoco
@@ -23,7 +26,7 @@ from puma_ismc.config import ControllerConfig, EpisodeConfig
 from puma_ismc.controllers.registry import ControllerSpec, instance_spec
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode.loop import run_loop
-from puma_ismc.episode.plan import Plan, context, plan_episode
+from puma_ismc.episode.plan import Plan, context, controller_spec, plan_episode, validate
 from puma_ismc.episode.plant import prepare_plant, state_slices
 from puma_ismc.episode.recording import EpisodeAborted, Recording, finish
 from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper
@@ -74,12 +77,11 @@ def _freeze(v: Any) -> Any:
     return v
 
 
-def group_key(cfg: EpisodeConfig, plan: Plan) -> tuple:
+def group_key(cfg: EpisodeConfig, spec: ControllerSpec, params: dict) -> tuple:
     """Episodes with equal keys can share a batch: the same controller class and non-gain
     parameters (α, switching, …; every parameter of a user's controller), space and physics."""
-    spec = plan.controller
     gains = spec.gain_names()
-    fixed = {k: v for k, v in plan.params.items() if k not in gains}
+    fixed = {k: v for k, v in params.items() if k not in gains}
     return (spec.cls, _freeze(fixed), cfg.space, cfg.physics, cfg.duration, cfg.max_qd)
 
 
@@ -147,12 +149,6 @@ def _run_group(
         else:
             ctrl = PerEpisode([make_controller(c, p) for c, p in zip(cfgs, plans, strict=True)])
             meta["batch_mode"] = "per-episode"
-            warnings.warn(
-                f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
-                f"{B} episodes run one by one inside the batch",
-                BatchModeWarning,
-                stacklevel=3,
-            )
         ctrl.reset((B, 3))
 
         def stack(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
@@ -187,6 +183,74 @@ def _run_group(
         )  # fmt: skip
     if res.exc is not None:
         raise EpisodeAborted(recs) from res.exc
+    return recs
+
+
+#: A batch group runs as this many lanes, each on its own Python thread with its own
+#: ``mujoco.batch.Batch`` and a share of the threads. The engine releases the GIL while it
+#: steps, so while one lane's Python (controller, noise, records) runs, the other lane's
+#: physics does: the Python time hides behind the engine's instead of adding to it.
+LANES = 2
+
+
+def _run_lanes(
+    cfgs: list[EpisodeConfig],
+    models: list[mujoco.MjModel],
+    spec: ControllerSpec,
+    *,
+    engine: Engine,
+    nthread: int,
+) -> list[Recording]:
+    """Plan and run a batch group (validated configs of one controller ``spec``), split into
+    :data:`LANES` lanes run side by side; each lane draws its episodes' noise itself, which
+    numpy does without the GIL. The closed form, numpy under the GIL, runs as one lane. The
+    episodes' arrays do not depend on how the group is split: each is computed elementwise."""
+    if not spec.batchable:
+        warnings.warn(
+            f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
+            f"{len(cfgs)} episodes run one by one inside the batch",
+            BatchModeWarning,
+            stacklevel=3,
+        )
+    threads = nthread if nthread > 0 else os.cpu_count() or 1
+    lanes = min(LANES, threads, len(cfgs)) if engine == "mujoco" else 1
+    if lanes == 1:
+        plans = [plan_episode(c, check=False) for c in cfgs]
+        return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
+    parts = np.array_split(np.arange(len(cfgs)), lanes)
+    shares = [threads // lanes + (i < threads % lanes) for i in range(lanes)]
+    stop = threading.Event()
+
+    def interrupt(k: int) -> None:
+        """Ctrl-C reaches the main thread only: the lanes stop at their next step."""
+        if stop.is_set():
+            raise KeyboardInterrupt
+
+    def lane(ix: np.ndarray, nth: int) -> list[Recording]:
+        sub = [cfgs[i] for i in ix.tolist()]
+        return _run_group(
+            sub, [plan_episode(c, check=False) for c in sub], [models[i] for i in ix.tolist()],
+            batched=True, engine=engine, nthread=nth, on_step=interrupt,
+        )  # fmt: skip
+
+    with ThreadPoolExecutor(lanes, thread_name_prefix="puma-ismc-lane") as pool:
+        futures = [pool.submit(lane, ix, nth) for ix, nth in zip(parts, shares, strict=True)]
+        cause: BaseException | None = None
+        try:
+            wait(futures)
+        except BaseException as exc:  # Ctrl-C (or another signal's exception) while waiting
+            stop.set()
+            wait(futures)
+            cause = exc
+    recs: list[Recording] = []
+    for f in futures:
+        try:
+            recs += f.result()
+        except EpisodeAborted as exc:
+            recs += exc.recordings
+            cause = cause or exc.__cause__
+    if cause is not None:  # even if every lane had finished: the caller asked to stop
+        raise EpisodeAborted(recs) from cause
     return recs
 
 
@@ -246,26 +310,28 @@ def run_batch(
 ) -> list[Recording]:
     """Run every episode of ``cfgs``; returns their recordings in the same order.
 
-    ``nthread``: threads of each MuJoCo batch (0: all cores). ``progress(n_done)`` is called as
+    ``nthread``: threads in all (0: all cores), shared by the :data:`LANES` lanes that run each
+    group side by side. ``progress(n_done)`` is called as
     groups finish. Every config is validated before any simulation. If a group raises (or
     Ctrl-C), :class:`EpisodeAborted` carries the recordings of the finished groups and the
     steps that completed in the running one.
     """
     cfgs = list(cfgs)
     _check_engine(engine, cfgs)
-    plans = [plan_episode(c) for c in cfgs]
     groups: dict[tuple, list[int]] = {}
-    for i, (c, p) in enumerate(zip(cfgs, plans, strict=True)):
-        groups.setdefault(group_key(c, p), []).append(i)
+    specs: dict[tuple, ControllerSpec] = {}
+    for i, c in enumerate(cfgs):
+        validate(c)
+        spec, params = controller_spec(c)
+        key = group_key(c, spec, params)
+        groups.setdefault(key, []).append(i)
+        specs[key] = spec
     out: list[Recording | None] = [None] * len(cfgs)
     done = 0
-    for idx in groups.values():
+    for key, idx in groups.items():
         sub = [cfgs[i] for i in idx]
         try:
-            recs = _run_group(
-                sub, [plans[i] for i in idx], _plants(sub, None), batched=True, engine=engine,
-                nthread=nthread,
-            )  # fmt: skip
+            recs = _run_lanes(sub, _plants(sub, None), specs[key], engine=engine, nthread=nthread)
         except EpisodeAborted as exc:
             kept = [r for r in out if r is not None] + exc.recordings
             raise EpisodeAborted(kept) from exc.__cause__
