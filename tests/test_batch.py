@@ -100,3 +100,51 @@ def test_task_kinematics_fast_path_same_bits_single_and_batch_and_equals_eq_25_2
     np.testing.assert_allclose(x, pm.forward_kinematics(q), rtol=0, atol=1e-15)
     np.testing.assert_allclose(xd, matvec(J, qd), rtol=0, atol=1e-14)
     np.testing.assert_allclose(tau, matvec_t(J, f), rtol=0, atol=1e-12)
+
+
+def test_lanes_do_not_change_the_episodes():
+    # two lanes (the default on ≥ 2 cores) or one (nthread=1): the same arrays, in order
+    from puma_ismc.episode import runner
+
+    cfgs = [
+        dataclasses.replace(EpisodeConfig(duration=0.3), name=f"e{i}", seed=i,
+                            controller=ControllerConfig("ismc/sat", {"K0": 50.0 + i}))
+        for i in range(5)
+    ]  # fmt: skip
+    one = run_batch(cfgs, nthread=1)
+    two = run_batch(cfgs, nthread=2)
+    assert runner.LANES == 2 and [r.name for r in two] == [c.name for c in cfgs]
+    for a, b in zip(one, two, strict=True):
+        for k in ARRAYS:
+            np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=f"{a.name}: {k}")
+
+
+_CTRL_C = """
+import os, signal, threading
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from puma_ismc.config import EpisodeConfig
+from puma_ismc.episode import EpisodeAborted, run_batch
+from puma_ismc.episode.runner import _plant
+cfgs = [EpisodeConfig(duration=120.0, seed=i, name=f"e{i}") for i in range(2)]
+_plant(cfgs[0])  # compiled before the clock starts
+threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    run_batch(cfgs, nthread=2)
+    print("finished")
+except EpisodeAborted as exc:
+    recs = exc.recordings
+    print(type(exc.__cause__).__name__, *sorted(r.status for r in recs), *(len(r.t) for r in recs))
+"""
+
+
+def test_ctrl_c_stops_every_lane_and_keeps_their_steps():
+    # Ctrl-C reaches the main thread, which waits for the lanes: each lane (one episode each
+    # here) must stop at its next step rather than run its 120 000 steps, and hand them back
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", _CTRL_C], capture_output=True, text=True,
+                       timeout=120, check=True)  # fmt: skip
+    words = p.stdout.split()
+    assert words[:3] == ["KeyboardInterrupt", "interrupted", "interrupted"], p.stdout + p.stderr
+    assert all(0 < int(k) < 120_000 for k in words[3:]) and len(words) == 5
