@@ -156,7 +156,7 @@ def test_ismc_float_law_equals_the_array_law_bit_for_bit(params):
     rng = np.random.default_rng(4)
     for _ in range(50):
         e, ed = rng.standard_normal(3) * 0.3, rng.standard_normal(3) * 3.0
-        tau = np.array(one.law_floats(e.tolist(), ed.tolist()))
+        tau = np.array(one.law_floats(e.tolist(), [0.0] * 3, ed.tolist(), [0.0] * 3))
         np.testing.assert_array_equal(tau, many.law(e[None], ed[None])[0])
         for name in ("s", "tau0"):
             np.testing.assert_array_equal(one.signals()[name], many.signals()[name][0])

@@ -95,22 +95,22 @@ class SpaceController:
         return None
 
     #: Optional, set by a subclass for one episode (``reset((n,))``): :meth:`law` on lists of
-    #: floats, giving the same bits. A (3,) step then costs a third of numpy's ufunc calls.
-    law_floats: Callable[[list[float], list[float]], list[float]] | None = None
+    #: floats, ``law_floats(pos, pos_ref, vel, vel_ref)`` with e = pos − pos_ref and
+    #: ė = vel − vel_ref taken inside, giving the same bits. A (3,) step then costs a third of
+    #: numpy's ufunc calls.
+    law_floats: Callable[..., list[float]] | None = None
 
     def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
         floats = self.law_floats
         if self.space == "joint":
             if floats is not None:
-                tau = np.array(floats((q - ref_pos).tolist(), (qd - ref_vel).tolist()))
+                tau = np.array(floats(q.tolist(), ref_pos.tolist(), qd.tolist(), ref_vel.tolist()))
             else:
                 tau = self.law(q - ref_pos, qd - ref_vel)
         elif floats is not None:
             # eq. 25 at q, J q̇ of eq. 19 and F ↦ Jᵀ F of eq. 20 in floats (the same bits)
             x, xd, jtf = pm.task_kinematics_floats(q.tolist(), qd.tolist())
-            e = [a - b for a, b in zip(x, ref_pos.tolist(), strict=True)]
-            ed = [a - b for a, b in zip(xd, ref_vel.tolist(), strict=True)]
-            tau = np.array(jtf(*floats(e, ed)))
+            tau = np.array(jtf(*floats(x, ref_pos.tolist(), xd, ref_vel.tolist())))
         else:
             # eq. 25 at q, J q̇ of eq. 19 and F ↦ Jᵀ F of eq. 20 from one set of sines/cosines
             x, xd, jac_t = pm.task_kinematics(q, qd)

@@ -159,16 +159,17 @@ class ISMC(SpaceController):
         self._tau0_next = tau0 + self._dtK2 * w  # forward Euler of τ̇0 = K2 |s|^α sgn(s)
         return self._negK0 * s - self.K1 * w - tau0
 
-    def _law_floats(self, e: list[float], ed: list[float]) -> list[float]:
-        """:meth:`law` on lists of floats, joint by joint: the same operations in the same
-        order, so the same bits (tested through the batch, which runs :meth:`law`)."""
+    def _law_floats(self, x: list, x_ref: list, v: list, v_ref: list) -> list[float]:
+        """:meth:`law` on lists of floats, joint by joint, with e = x − x_ref and ė = v − v_ref:
+        the same operations in the same order, so the same bits (tested against :meth:`law`
+        directly and through the batch, which runs :meth:`law`)."""
         K, negK0, K1, dtK2 = self._float_gains
         sw, pw = self._float_parts  # type: ignore[misc]
         self.tau0 = tau0 = self._tau0_next
-        n = len(e)
+        n = len(x)
         s, nxt, tau = [0.0] * n, [0.0] * n, [0.0] * n
         for i in range(n):
-            si = ed[i] + K * e[i]
+            si = (v[i] - v_ref[i]) + K * (x[i] - x_ref[i])
             w = pw(abs(si)) * sw(si)
             s[i], nxt[i] = si, tau0[i] + dtK2 * w
             tau[i] = negK0 * si - K1 * w - tau0[i]
