@@ -196,7 +196,7 @@ def sweep_memory_ratio(small: int, large: int, duration: float | None) -> dict:
 
 
 def run(
-    repeats: int = 5,
+    repeats: int = 9,
     episodes: int = 64,
     duration: float = 10.0,
     *,
@@ -212,9 +212,6 @@ def run(
     plant = prepare_plant(joint, build_plant())
     tplant = prepare_plant(task, build_plant())
     rec, trec = run_episode(joint, plant), run_episode(task, tplant)  # warm-up, and torques
-    mc = [episode_for(joint, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
-    mc_models = _plants(mc, None)
-    mc_recs = run_batch(mc, nthread=nthread)
     log: dict[str, dict] = {}
     med: dict[str, float] = {}
 
@@ -241,7 +238,15 @@ def run(
         path = Path(tmp) / "episode.mcap"
         timed({"mcap": lambda: write_mcap(rec, path, model=plant)}, repeats)
         mcap_bytes = path.stat().st_size
-    timed({"closed_form": lambda: run_episode(joint, engine="closed_form")}, max(1, repeats // 2))
+    timed(
+        {"closed_form": lambda: run_episode(joint, engine="closed_form")},
+        max(1, min(3, repeats // 2)),
+    )
+    # the batch's warm-up and its torques come last: its 64 recordings (hundreds of MB) are
+    # not held while the single episodes are timed
+    mc = [episode_for(joint, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
+    mc_models = _plants(mc, None)
+    mc_recs = run_batch(mc, nthread=nthread)
     timed(
         {
             "batch_floor": open_loop(mc_models, mc_recs, nthread),
@@ -304,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         "--quick", action="store_true",
         help="1 s episodes, 2 repeats, 8 batch episodes, a small sweep, no experiment run",
     )  # fmt: skip
-    ap.add_argument("--repeats", type=int, default=None, help="repeats per timing (default 5)")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats per timing (default 9)")
     ap.add_argument("--episodes", type=int, default=None, help="batch episodes (default 64)")
     ap.add_argument("--duration", type=float, default=None, help="episode length, s (default 10)")
     args = ap.parse_args(argv)
@@ -319,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
             sweep=(2, 8, 0.2),
         )  # fmt: skip
     else:
-        report = run(args.repeats or 5, args.episodes or 64, args.duration or 10.0)
+        report = run(args.repeats or 9, args.episodes or 64, args.duration or 10.0)
     if os.environ.get("OPENBLAS_CORETYPE"):
         print(f"note: OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set (slows numpy)")
     print()
