@@ -222,9 +222,17 @@ def bias(q: np.ndarray, qd: np.ndarray, p: Table1 = TABLE1) -> np.ndarray:
     return coriolis_centrifugal(q, qd, p) + gravity(q, p)
 
 
+def _wrist_trig(q: np.ndarray):
+    """sin and cos of q1, q2 and q2 + q3, each of shape q.shape[:-1]: the six of the eight of
+    :func:`_trig` that eqs. 25–26 use (a sine costs ≈ 10 ns per element, most of FK's time)."""
+    q = np.asarray(q, dtype=float)
+    q1, q2, q23 = q[..., 0], q[..., 1], q[..., 1] + q[..., 2]
+    return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)
+
+
 def forward_kinematics(q: np.ndarray, L: Lengths = LENGTHS) -> np.ndarray:
     """Eq. 25: wrist-centre position (m) in eq. 25's frame. Shape (..., 3)."""
-    S1, C1, S2, C2, _, _, S23, C23 = _trig(q)
+    S1, C1, S2, C2, S23, C23 = _wrist_trig(q)
     r = L.a2 * C2 + L.a3 * C23 + L.d4 * S23
     x = C1 * r - L.d2 * S1
     y = S1 * r + L.d2 * C1
@@ -234,7 +242,7 @@ def forward_kinematics(q: np.ndarray, L: Lengths = LENGTHS) -> np.ndarray:
 
 def jacobian(q: np.ndarray, L: Lengths = LENGTHS) -> np.ndarray:
     """Eq. 26: J = ∂x/∂q of eq. 25 (m/rad). Shape (..., 3, 3)."""
-    S1, C1, S2, C2, _, _, S23, C23 = _trig(q)
+    S1, C1, S2, C2, S23, C23 = _wrist_trig(q)
     r = L.a2 * C2 + L.a3 * C23 + L.d4 * S23
     dr2 = -L.a2 * S2 - L.a3 * S23 + L.d4 * C23
     dr3 = -L.a3 * S23 + L.d4 * C23
