@@ -8,8 +8,9 @@ A controller is any object with
   the time (s), the *measured* (noisy) joint q (rad) and q̇ (rad/s), and the reference in the
   controller's space (joint: rad, rad/s, rad/s²; task: m, m/s, m/s² of the wrist centre in eq.
   25's frame); it returns the commanded joint torques (N·m), of the same shape as q;
-* optionally ``signals() -> dict[str, ndarray]``: internal states recorded after each call
-  (the ISMC's s and τ0), each of the shape of q (or (k,) / (B, k));
+* optionally ``signals() -> dict[str, array-like]``: internal states recorded after each call
+  (the ISMC's s and τ0), each of the shape of q (or (k,) / (B, k)): arrays, or lists of floats
+  (the harness copies them into its own arrays each step);
 * optionally ``bind(ctx)``: called once after construction with a
   :class:`~puma_ismc.controllers.registry.ControlContext` (space, control period, limits);
 * optionally a class attribute ``batchable = True``: one instance can run a whole batch on

@@ -11,6 +11,14 @@ integrated with forward Euler at the control period: the τ0 used at step k is
 Sign convention: the torque *subtracts* τ0, so at a steady state of eq. 24,
 τ0 → −(G(q) + τ_l) (eq. 17 reads G = −K2 ∫|s|^α sgn(s) dt = −τ0). The paper's Fig. 6 plots
 τ0 → G + τ_l, i.e. the compensated torque −τ0; reports compare −τ0 with G + τ_l.
+
+The law is written twice: :meth:`ISMC.law` on arrays, (3,) or (B, 3), and
+:meth:`ISMC._law_floats` on Python floats, joint by joint, which one episode runs when it can
+give the same bits (sat or sgn, α = ½ or 1, scalar gains; else it runs the array form). On (3,)
+arrays the ~16 numpy calls of a step cost about 5 µs, more than half of a physics step of the
+arm, against under 2 µs for the floats; with one form, a paper episode could not stay within
+2× the engine's floor. The same operations in the same order give the same IEEE results, and
+the tests hold the two forms to the same bits (directly, and through single vs batch).
 """
 
 from __future__ import annotations
@@ -119,7 +127,8 @@ class ISMC(SpaceController):
     """Ablay's model-free continuous integral sliding mode controller (eq. 10, eq. 23).
 
     Records the sliding variable ``s`` (rad/s; task m/s) and the integral state ``tau0`` (N·m;
-    task N) of every step.
+    task N) of every step: arrays in a batch, lists of floats in one episode that runs the float
+    form of the law (see the module docstring).
     """
 
     def __init__(self, **params: float | np.ndarray | str):
