@@ -135,9 +135,9 @@ def run_loop(
             if u.shape != expected if u.__class__ is ndarray else np.shape(u) != expected:
                 check(k, u)
                 break
-            ctrl_buf[:] = u
+            ctrl_buf[...] = u  # (an Ellipsis write skips building a slice)
             if k in loads:
-                qfrc[:] = loads[k]
+                qfrc[...] = loads[k]
             if get_signals is not None:
                 sig = get_signals()
                 if bufs is None:
