@@ -2,10 +2,11 @@
 the paper's closed form, all through the one loop of :mod:`puma_ismc.episode.loop`.
 
 A batch groups its episodes by what they must share (controller and its non-gain parameters,
-space, physics settings, duration) and runs each group on one ``mujoco.batch.Batch`` with one
-controller instance on (B, 3) arrays, gains as (B, 1) arrays: the same elementwise code as a
-single episode, so a batched episode's arrays equal ``run_episode``'s bit for bit. A user's
-controller without ``batchable = True`` runs one instance per episode inside the batch.
+space, physics settings, duration) and runs each group as two lanes side by side, each on one
+``mujoco.batch.Batch`` with one controller instance on (B, 3) arrays, gains as (B, 1) arrays:
+the same elementwise code as a single episode, so a batched episode's arrays equal
+``run_episode``'s bit for bit. A user's controller without ``batchable = True`` runs one
+instance per episode inside the batch.
 """
 
 from __future__ import annotations
@@ -311,10 +312,11 @@ def run_batch(
     """Run every episode of ``cfgs``; returns their recordings in the same order.
 
     ``nthread``: threads in all (0: all cores), shared by the :data:`LANES` lanes that run each
-    group side by side. ``progress(n_done)`` is called as
-    groups finish. Every config is validated before any simulation. If a group raises (or
-    Ctrl-C), :class:`EpisodeAborted` carries the recordings of the finished groups and the
-    steps that completed in the running one.
+    group side by side. ``progress(n_done)`` is called as groups finish. Every config is
+    validated before any simulation. If a group raises (or Ctrl-C), :class:`EpisodeAborted`
+    carries the recordings of the finished groups and the steps that completed in the running
+    one: a lane whose controller raises stops there, the other lane finishes its episodes, and
+    Ctrl-C stops every lane at its next step.
     """
     cfgs = list(cfgs)
     _check_engine(engine, cfgs)
