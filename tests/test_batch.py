@@ -148,3 +148,34 @@ def test_ctrl_c_stops_every_lane_and_keeps_their_steps():
     words = p.stdout.split()
     assert words[:3] == ["KeyboardInterrupt", "interrupted", "interrupted"], p.stdout + p.stderr
     assert all(0 < int(k) < 120_000 for k in words[3:]) and len(words) == 5
+
+
+class _FailsInTheSmallerLane:
+    """A batchable controller that raises at t = 0.1 s when it runs two episodes (the smaller
+    of the lanes of five)."""
+
+    batchable = True
+
+    def reset(self, shape):
+        self.B = shape[0]
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        if self.B == 2 and t >= 0.1 - 1e-9:
+            raise RuntimeError("forced in one lane")
+        return np.zeros_like(q)
+
+
+def test_a_lane_that_raises_keeps_the_other_lanes_episodes():
+    from puma_ismc.episode import EpisodeAborted
+
+    ctrl = ControllerConfig(f"{__name__}:_FailsInTheSmallerLane")
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=0.3), name=f"e{i}", seed=i, controller=ctrl)
+            for i in range(5)]  # fmt: skip
+    with pytest.raises(EpisodeAborted) as exc:
+        run_batch(cfgs, nthread=2)
+    recs = exc.value.recordings
+    assert [r.name for r in recs] == [c.name for c in cfgs]
+    assert [r.status for r in recs] == ["ok"] * 3 + ["error"] * 2
+    assert [len(r.t) for r in recs] == [300] * 3 + [100] * 2
+    assert "forced in one lane" in recs[-1].message
+    assert isinstance(exc.value.__cause__, RuntimeError)
