@@ -527,3 +527,47 @@ def test_live_from_inside_the_loop_streams_before_the_episode_ends(tmp_path):
     b = logs.write_mcap(ref, tmp_path / "ref.mcap").read_bytes()
     assert logs.read_episode(tmp_path / "live.mcap").arrays["e"].tobytes() == ref.e.tobytes()
     assert len(a) == len(b)
+
+
+def test_live_rows_equal_the_recording_rows():
+    # each live message is built from the plan cut to its one step (Plan.steps): every
+    # per-step field must follow the step (a sinusoid, so that q_ref and x_ref move)
+    from puma_ismc.episode import ARRAYS
+    from puma_ismc.viewers.live import LiveStep
+
+    cfg = EpisodeConfig(duration=0.5, reference=ReferenceConfig(kind="sinusoid", omega=5.0))
+    rows = {}
+
+    class Probe:
+        def bind(self, *, stepper, controller, plan, model, config):
+            self.stepper, self.controller, self.plan, self.m, self.cfg = (
+                stepper, controller, plan, model, config,
+            )  # fmt: skip
+
+        def __call__(self, k):
+            if k in (0, 250, 499):
+                rows[k] = LiveStep._row(self, k)  # type: ignore[arg-type]
+
+    rec = run_episode(cfg, on_step=Probe())
+    assert sorted(rows) == [0, 250, 499]
+    for k, row in rows.items():
+        for name in ARRAYS:
+            np.testing.assert_array_equal(row.arrays[name][0], rec.arrays[name][k], err_msg=name)
+        for name, v in rec.signals.items():
+            np.testing.assert_array_equal(row.signals[name][0], v[k], err_msg=name)
+    assert not np.array_equal(rows[0].arrays["x_ref"], rows[499].arrays["x_ref"])
+
+
+def test_plan_steps_cuts_every_per_step_field():
+    from puma_ismc.episode import plan_episode
+
+    p = plan_episode(EpisodeConfig(duration=0.3))
+    per_step = {
+        f.name
+        for f in dataclasses.fields(p)
+        if isinstance(getattr(p, f.name), np.ndarray) and len(getattr(p, f.name)) == p.n
+    }
+    assert per_step == set(p.PER_STEP)  # a new per-step field must be added to PER_STEP
+    cut = p.steps(slice(10, 20))
+    assert cut.n == 10 and all(len(getattr(cut, f)) == 10 for f in p.PER_STEP)
+    assert len(cut.ref.pos) == 10 and cut.t[0] == p.t[10]

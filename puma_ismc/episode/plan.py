@@ -8,6 +8,7 @@ the step load and picks q(0). The loop then only indexes rows.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -157,6 +158,15 @@ class Plan:
     x_ref: np.ndarray  #: wrist-centre reference (joint space: eq. 25 at q_ref), (n, 3) m
     controller: ControllerSpec  #: the resolved controller
     params: dict  #: its complete parameters
+
+    #: The fields with one row per control step (besides ``ref``), cut by :meth:`steps`.
+    PER_STEP = ("t", "noise_q", "noise_qd", "load", "q_ref", "qd_ref", "x_ref")
+
+    def steps(self, sl: slice) -> Plan:
+        """The plan of the control steps ``sl`` only: every per-step field cut alike."""
+        ref = refs.Samples(self.ref.pos[sl], self.ref.vel[sl], self.ref.acc[sl])
+        cut = {name: getattr(self, name)[sl] for name in self.PER_STEP}
+        return dataclasses.replace(self, n=len(cut["t"]), ref=ref, **cut)
 
     def load_changes(self) -> set[int]:
         """Control steps at which τ_l changes (and step 0): the loop writes qfrc_applied there."""

@@ -264,17 +264,10 @@ class LiveStep:
         self.live._log["/robot_description"](robot_description(model), 0)
 
     def _row(self, k: int):
-        import dataclasses
-
         from puma_ismc.episode.recording import finish
-        from puma_ismc.references import Samples
 
-        p, sl = self.plan, slice(k, k + 1)
-        one = dataclasses.replace(
-            p, n=1, t=p.t[sl], ref=Samples(p.ref.pos[sl], p.ref.vel[sl], p.ref.acc[sl]),
-            noise_q=p.noise_q[sl], noise_qd=p.noise_qd[sl], load=p.load[sl],
-            q_ref=p.q_ref[sl], qd_ref=p.qd_ref[sl],
-        )  # fmt: skip
+        sl = slice(k, k + 1)
+        one = self.plan.steps(sl)
         get = getattr(self.controller, "signals", None)
         sig = {k2: np.asarray(v, float)[None] for k2, v in (get() if get else {}).items()}
         return finish(self.cfg, one, self.m, self.stepper.state[0, sl], self.stepper.tau[0, sl],
