@@ -191,3 +191,18 @@ def test_ismc_integral_is_forward_euler_of_k2_s_alpha_sgn(switching):
     np.testing.assert_allclose(c.signals()["s"], s)
     # the law subtracts τ0 and τ0 grows along sgn(s): the integral pushes against s
     assert np.all(np.sign(c.signals()["tau0"]) == np.sign(w))
+
+
+def test_an_ismc_subclass_that_changes_the_law_runs_it_in_one_episode_too():
+    class Shifted(ISMC):
+        def law(self, e, ed):
+            return super().law(e, ed) + 1.0
+
+    one, many = Shifted(), Shifted()
+    one.reset((3,))
+    many.reset((1, 3))
+    assert one.law_floats is None  # the float form would skip the subclass's law
+    z = np.zeros(3)
+    np.testing.assert_array_equal(one(0.0, z, z, z, z, z), many(0.0, z[None], z[None], z[None],
+                                                                 z[None], z[None])[0])  # fmt: skip
+    assert (one(0.0, z, z, z, z, z) == 1.0).all()

@@ -14,7 +14,8 @@ Sign convention: the torque *subtracts* τ0, so at a steady state of eq. 24,
 
 The law is written twice: :meth:`ISMC.law` on arrays, (3,) or (B, 3), and
 :meth:`ISMC._law_floats` on Python floats, joint by joint, which one episode runs when it can
-give the same bits (sat or sgn, α = ½ or 1, scalar gains; else it runs the array form). On (3,)
+give the same bits (sat or sgn, with α = ½ or 1 or with the switching function replacing the
+whole term; scalar gains; else it runs the array form). On (3,)
 arrays the ~16 numpy calls of a step cost about 5 µs, more than half of a physics step of the
 arm, against under 2 µs for the floats; with one form, a paper episode could not stay within
 2× the engine's floor. The same operations in the same order give the same IEEE results, and
@@ -154,7 +155,8 @@ class ISMC(SpaceController):
         self.tau0 = np.zeros(shape)
         self._tau0_next = np.zeros(shape)
         self.law_floats = None
-        if len(shape) == 1 and self._float_parts is not None:
+        # (a subclass that changes law() runs its own law, in the array form)
+        if len(shape) == 1 and self._float_parts is not None and type(self).law is ISMC.law:
             self._tau0_next = [0.0] * shape[0]
             self._float_gains = tuple(float(g) for g in (self.K, self._negK0, self.K1, self._dtK2))
             self.law_floats = self._law_floats
