@@ -217,3 +217,12 @@ def test_mujoco_plant_agrees_with_the_closed_form_simulation(plant):
     cfg = EpisodeConfig(controller=ControllerConfig("pd_gravity"), noise=QUIET, duration=1.5)
     a, b = run_episode(cfg, engine="closed_form"), run_episode(cfg, plant)
     assert np.abs(a.q - b.q).max() < 1e-3
+
+
+def test_a_negative_zero_in_the_reference_is_kept_whatever_was_planned_before():
+    # the reference's samples are cached per reference; -0.0 == 0.0 must not share an entry
+    from puma_ismc.episode import plan_episode
+
+    pos = plan_episode(EpisodeConfig(reference=ReferenceConfig(q_c=(0.0, 1.0, 0.0))))
+    neg = plan_episode(EpisodeConfig(reference=ReferenceConfig(q_c=(-0.0, 1.0, 0.0))))
+    assert not np.signbit(pos.q_ref[0, 0]) and np.signbit(neg.q_ref[0, 0])

@@ -93,10 +93,10 @@ def _check_reachable(r, duration: float, ik_guess: tuple[float, ...]) -> None:
 
 
 @lru_cache(maxsize=16)
-def _task_joint_path(r, n: int, dt: float, ik_guess: tuple[float, ...]):
+def _task_joint_path(r, n: int, dt: float, ik_guess: tuple[float, ...], key: str = ""):
     """The joint path of a task reference (IK of every sample from the branch nearest
     ``ik_guess``) and its rates q̇_d = J⁻¹ ẋ_d (eq. 19): the same for every episode of that
-    reference, so computed once (read-only arrays)."""
+    reference, so computed once (read-only arrays); called through :func:`_cached`."""
     ref = refs.Circle(r.center, r.radius, r.omega).sample(np.arange(n) * dt)
     q0 = refs.inverse_kinematics(ref.pos[0], np.array(ik_guess))
     q_ref = refs.joint_path(ref.pos, q0)
@@ -106,9 +106,10 @@ def _task_joint_path(r, n: int, dt: float, ik_guess: tuple[float, ...]):
 
 
 @lru_cache(maxsize=16)
-def _samples(r, n: int, dt: float) -> tuple[np.ndarray, refs.Samples]:
+def _samples(r, n: int, dt: float, key: str = "") -> tuple[np.ndarray, refs.Samples]:
     """The control times t = k·dt (s) and the reference sampled at them: the same for every
-    episode of that reference, so computed once (read-only arrays)."""
+    episode of that reference, so computed once (read-only arrays); called through
+    :func:`_cached`."""
     t = np.arange(n) * dt
     ref = _reference(r).sample(t)
     for a in (t, ref.pos, ref.vel, ref.acc):
@@ -117,11 +118,18 @@ def _samples(r, n: int, dt: float) -> tuple[np.ndarray, refs.Samples]:
 
 
 @lru_cache(maxsize=16)
-def _joint_wrist_path(r, n: int, dt: float) -> np.ndarray:
+def _joint_wrist_path(r, n: int, dt: float, key: str = "") -> np.ndarray:
     """x_d = eq. 25 at a joint reference's samples (m), computed once like :func:`_samples`."""
-    x = pm.forward_kinematics(_samples(r, n, dt)[1].pos)
+    x = pm.forward_kinematics(_cached(_samples, r, n, dt)[1].pos)
     x.flags.writeable = False
     return x
+
+
+def _cached(fn, *args):
+    """``fn(*args)`` of an ``lru_cache`` keyed also on the arguments' ``repr``, which keeps a
+    −0.0 apart from a 0.0 (the same config must give the same bits, whatever was planned
+    before)."""
+    return fn(*args, key=repr(args))
 
 
 def path_start(cfg: EpisodeConfig, ref: refs.Samples) -> np.ndarray:
@@ -175,19 +183,26 @@ class Plan:
 
 
 def plan_episode(
-    cfg: EpisodeConfig, nv: int = 3, spec: ControllerSpec | None = None, *, check: bool = True
+    cfg: EpisodeConfig,
+    nv: int = 3,
+    spec: ControllerSpec | None = None,
+    *,
+    resolved: tuple[ControllerSpec, dict] | None = None,
 ) -> Plan:
     """Validate ``cfg`` and sample its reference, noise (from ``cfg.seed``) and load.
 
     ``spec`` (optional) stands for a controller instance given directly: its name is not
-    resolved and its parameters are those of ``cfg.controller.params``. ``check=False`` skips
-    :func:`validate`, for a config that has just passed it."""
-    if check:
+    resolved and its parameters are those of ``cfg.controller.params``. ``resolved`` (optional)
+    is ``controller_spec(cfg)`` of a config that has just passed :func:`validate`: neither is
+    done again."""
+    if resolved is not None:
+        spec, params = resolved
+    else:
         validate(cfg, check_controller=spec is None)
-    spec, params = (spec, dict(cfg.controller.params)) if spec else controller_spec(cfg)
+        spec, params = (spec, dict(cfg.controller.params)) if spec else controller_spec(cfg)
     dt = cfg.physics.control_period
     n = int(math.floor(cfg.duration / dt + 1e-9))
-    t, ref = _samples(cfg.reference, n, dt)
+    t, ref = _cached(_samples, cfg.reference, n, dt)
     rng = np.random.default_rng(cfg.seed)
     noise = GaussianNoise(
         math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
@@ -198,11 +213,11 @@ def plan_episode(
     load = StepLoad(cfg.load.time, torque, cfg.load.enabled).schedule(t)
     q0 = initial_state(cfg, ref)
     if cfg.space == "task":  # the joint path follows the reference's branch, whatever q(0)
-        q_ref, qd_ref = _task_joint_path(cfg.reference, n, dt, tuple(cfg.initial.ik_guess))
+        q_ref, qd_ref = _cached(_task_joint_path, cfg.reference, n, dt, tuple(cfg.initial.ik_guess))
         x_ref = ref.pos
     else:
         q_ref, qd_ref = ref.pos, ref.vel
-        x_ref = _joint_wrist_path(cfg.reference, n, dt)
+        x_ref = _cached(_joint_wrist_path, cfg.reference, n, dt)
     substeps = round(dt / cfg.physics.timestep)
     qd0 = np.array(cfg.initial.qd0)
     return Plan(n, substeps, t, ref, nq, nqd, load, q0, qd0, q_ref, qd_ref, x_ref, spec, params)
