@@ -179,3 +179,56 @@ def test_a_lane_that_raises_keeps_the_other_lanes_episodes():
     assert [len(r.t) for r in recs] == [300] * 3 + [100] * 2
     assert "forced in one lane" in recs[-1].message
     assert isinstance(exc.value.__cause__, RuntimeError)
+
+
+class _Overflows:
+    """A batchable controller whose torque overflows: inf, or FloatingPointError where the
+    caller asked numpy to raise."""
+
+    batchable = True
+
+    def reset(self, shape):
+        pass
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        return (q + 1.0) * 1e308 * 10.0
+
+
+def test_lanes_run_in_the_callers_numpy_error_state():
+    from puma_ismc.episode import EpisodeAborted
+
+    ctrl = ControllerConfig(f"{__name__}:_Overflows")
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=0.1), name=f"e{i}", seed=i, controller=ctrl)
+            for i in range(4)]  # fmt: skip
+    with np.errstate(over="raise"), pytest.raises(EpisodeAborted) as exc:
+        run_batch(cfgs, nthread=2)
+    assert isinstance(exc.value.__cause__, FloatingPointError)
+    with np.errstate(over="ignore"):
+        recs = run_batch(cfgs, nthread=2)  # inf: the loop ends each episode with "error"
+    assert [r.status for r in recs] == ["error"] * 4
+
+
+class _ResetFailsInTheSmallerLane:
+    """Batchable; its reset raises for the lane of two episodes, and it counts its calls."""
+
+    batchable = True
+    calls = 0
+
+    def reset(self, shape):
+        if shape[0] == 2:
+            raise RuntimeError("reset failed in one lane")
+
+    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
+        type(self).calls += 1
+        return np.zeros_like(q)
+
+
+def test_a_lane_that_fails_before_its_loop_stops_the_other_lane():
+    # no steps to keep from the failing lane: the error comes out as it is, and the other lane
+    # stops at its next step instead of simulating its 60 s episodes
+    ctrl = ControllerConfig(f"{__name__}:_ResetFailsInTheSmallerLane")
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=60.0), name=f"e{i}", seed=i, controller=ctrl)
+            for i in range(5)]  # fmt: skip
+    with pytest.raises(RuntimeError, match="reset failed in one lane"):
+        run_batch(cfgs, nthread=2)
+    assert _ResetFailsInTheSmallerLane.calls < 60_000

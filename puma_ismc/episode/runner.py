@@ -11,6 +11,7 @@ instance per episode inside the batch.
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import os
 import threading
@@ -197,15 +198,17 @@ LANES = 2
 def _run_lanes(
     cfgs: list[EpisodeConfig],
     models: list[mujoco.MjModel],
-    spec: ControllerSpec,
+    resolved: list[tuple[ControllerSpec, dict]],
     *,
     engine: Engine,
     nthread: int,
 ) -> list[Recording]:
-    """Plan and run a batch group (validated configs of one controller ``spec``), split into
-    :data:`LANES` lanes run side by side; each lane draws its episodes' noise itself, which
-    numpy does without the GIL. The closed form, numpy under the GIL, runs as one lane. The
-    episodes' arrays do not depend on how the group is split: each is computed elementwise."""
+    """Plan and run a batch group (validated configs, with their resolved controller spec and
+    parameters), split into :data:`LANES` lanes run side by side; each lane draws its episodes'
+    noise itself, which numpy does without the GIL. The closed form, numpy under the GIL, runs
+    as one lane. The episodes' arrays do not depend on how the group is split: each is computed
+    elementwise. Each lane runs in a copy of the caller's context (``np.errstate`` included)."""
+    spec = resolved[0][0]
     if not spec.batchable:
         warnings.warn(
             f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
@@ -216,7 +219,7 @@ def _run_lanes(
     threads = nthread if nthread > 0 else os.cpu_count() or 1
     lanes = min(LANES, threads, len(cfgs)) if engine == "mujoco" else 1
     if lanes == 1:
-        plans = [plan_episode(c, check=False) for c in cfgs]
+        plans = [plan_episode(c, resolved=r) for c, r in zip(cfgs, resolved, strict=True)]
         return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
     parts = np.array_split(np.arange(len(cfgs)), lanes)
     shares = [threads // lanes + (i < threads % lanes) for i in range(lanes)]
@@ -228,14 +231,25 @@ def _run_lanes(
             raise KeyboardInterrupt
 
     def lane(ix: np.ndarray, nth: int) -> list[Recording]:
-        sub = [cfgs[i] for i in ix.tolist()]
-        return _run_group(
-            sub, [plan_episode(c, check=False) for c in sub], [models[i] for i in ix.tolist()],
-            batched=True, engine=engine, nthread=nth, on_step=interrupt,
-        )  # fmt: skip
+        pick = ix.tolist()
+        try:
+            return _run_group(
+                [cfgs[i] for i in pick],
+                [plan_episode(cfgs[i], resolved=resolved[i]) for i in pick],
+                [models[i] for i in pick],
+                batched=True, engine=engine, nthread=nth, on_step=interrupt,
+            )  # fmt: skip
+        except EpisodeAborted:
+            raise  # its steps are kept; the other lanes finish theirs
+        except BaseException:
+            stop.set()  # failed outside the loop (no steps to keep): the others stop too
+            raise
 
     with ThreadPoolExecutor(lanes, thread_name_prefix="puma-ismc-lane") as pool:
-        futures = [pool.submit(lane, ix, nth) for ix, nth in zip(parts, shares, strict=True)]
+        futures = [
+            pool.submit(contextvars.copy_context().run, lane, ix, nth)
+            for ix, nth in zip(parts, shares, strict=True)
+        ]
         cause: BaseException | None = None
         try:
             wait(futures)
@@ -315,25 +329,27 @@ def run_batch(
     group side by side. ``progress(n_done)`` is called as groups finish. Every config is
     validated before any simulation. If a group raises (or Ctrl-C), :class:`EpisodeAborted`
     carries the recordings of the finished groups and the steps that completed in the running
-    one: a lane whose controller raises stops there, the other lane finishes its episodes, and
-    Ctrl-C stops every lane at its next step.
+    one: a lane whose controller raises while stepping stops there and the other lane finishes
+    its episodes; a lane that fails before its loop (a controller's ``reset``, say) stops the
+    others and its exception comes out as it is; Ctrl-C stops every lane at its next step.
     """
     cfgs = list(cfgs)
     _check_engine(engine, cfgs)
     groups: dict[tuple, list[int]] = {}
-    specs: dict[tuple, ControllerSpec] = {}
+    resolved = []
     for i, c in enumerate(cfgs):
         validate(c)
-        spec, params = controller_spec(c)
-        key = group_key(c, spec, params)
-        groups.setdefault(key, []).append(i)
-        specs[key] = spec
+        resolved.append(controller_spec(c))  # once: the lanes plan with it
+        groups.setdefault(group_key(c, *resolved[-1]), []).append(i)
     out: list[Recording | None] = [None] * len(cfgs)
     done = 0
-    for key, idx in groups.items():
+    for idx in groups.values():
         sub = [cfgs[i] for i in idx]
         try:
-            recs = _run_lanes(sub, _plants(sub, None), specs[key], engine=engine, nthread=nthread)
+            recs = _run_lanes(
+                sub, _plants(sub, None), [resolved[i] for i in idx], engine=engine,
+                nthread=nthread,
+            )  # fmt: skip
         except EpisodeAborted as exc:
             kept = [r for r in out if r is not None] + exc.recordings
             raise EpisodeAborted(kept) from exc.__cause__
