@@ -23,9 +23,10 @@ small sweep), the ratios of issue 11, each a ratio of medians of repeats taken i
   ``--episodes 100`` (each in its own process). Target ≤ 1.2.
 
 Repeats of the paths that make a ratio run interleaved (a, b, a, b, …), so that a change of
-the machine's load during the run biases neither side: 9 of the single episodes (``--repeats``),
-3 of the batch and of the closed form. The batch's warm-up, whose 64 recordings take hundreds
-of MB, runs after the single episodes have been timed. Writes ``benchmark.json`` with
+the machine's load during the run biases neither side: 9 of the single episodes and of the
+MCAP write (``--repeats``), 3 of the batch and of the closed form. The batch's warm-up,
+whose 64 recordings take hundreds of MB, runs after the single episodes have been timed.
+Writes ``benchmark.json`` with
 ``ratios: {name: {"measured": x, "target": "≤ y", "met": bool}}`` (``measured`` None and
 ``met`` None, with a ``note``, where a ratio could not be measured) and prints the same table.
 """

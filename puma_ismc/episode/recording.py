@@ -58,6 +58,9 @@ class Recording(ArraysByName):
 
     ``signals`` holds the controller's own recorded states (``signals()``), one row per step,
     e.g. the ISMC's ``s`` and ``tau0``; it is empty for a controller without signals.
+
+    ``t``, ``q_ref``, ``qd_ref`` and ``x_ref`` are read-only views of arrays that every episode
+    of the same reference shares (computed once); copy them to change them.
     """
 
     name: str
