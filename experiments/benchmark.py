@@ -23,8 +23,9 @@ small sweep), the ratios of issue 11, each a ratio of medians of repeats taken i
   ``--episodes 100`` (each in its own process). Target ≤ 1.2.
 
 Repeats of the paths that make a ratio run interleaved (a, b, a, b, …), so that a change of
-the machine's load during the run biases neither side: 9 of the single episodes and of the
-MCAP write (``--repeats``), 3 of the batch and of the closed form. The batch's warm-up,
+the machine's load during the run biases neither side: 9 rounds of the single episodes, their
+floors and the MCAP write (``--repeats``), 3 of the batch and its floor, and 3 of the closed
+form beside the episode. The batch's warm-up,
 whose 64 recordings take hundreds of MB, runs after the single episodes have been timed.
 Writes ``benchmark.json`` with
 ``ratios: {name: {"measured": x, "target": "≤ y", "met": bool}}`` (``measured`` None and
@@ -226,23 +227,26 @@ def run(
 
     n_steps = rec.meta["substeps"] * len(rec.t)
     print(f"benchmark: {n_steps} physics steps per episode, {nthread} threads", flush=True)
-    timed(
-        {
-            "floor": open_loop([plant], [rec], 1),
-            "joint": lambda: run_episode(joint, plant),
-            "task_floor": open_loop([tplant], [trec], 1),
-            "task": lambda: run_episode(task, tplant),
-        },
-        repeats,
-    )
     with tempfile.TemporaryDirectory() as tmp:
         from puma_ismc.logs import write_mcap
 
         path = Path(tmp) / "episode.mcap"
-        timed({"mcap": lambda: write_mcap(rec, path, model=plant)}, repeats)
+        timed(
+            {
+                "floor": open_loop([plant], [rec], 1),
+                "joint": lambda: run_episode(joint, plant),
+                "mcap": lambda: write_mcap(rec, path, model=plant),
+                "task_floor": open_loop([tplant], [trec], 1),
+                "task": lambda: run_episode(task, tplant),
+            },
+            repeats,
+        )
         mcap_bytes = path.stat().st_size
     timed(
-        {"closed_form": lambda: run_episode(joint, engine="closed_form")},
+        {
+            "closed_form": lambda: run_episode(joint, engine="closed_form"),
+            "joint_beside_closed_form": lambda: run_episode(joint, plant),
+        },
         max(1, min(3, repeats // 2)),
     )
     # the batch's warm-up and its torques come last: its 64 recordings (hundreds of MB) are
@@ -270,7 +274,9 @@ def run(
             if experiment
             else _ratio("experiment/simulation", None, "not measured (skipped)")
         ),
-        "closed_form/episode": _ratio("closed_form/episode", med["closed_form"] / med["joint"]),
+        "closed_form/episode": _ratio(
+            "closed_form/episode", med["closed_form"] / med["joint_beside_closed_form"]
+        ),
         "sweep_memory": sweep_memory_ratio(*sweep),
     }
     mc_ = ratios["mcap/episode"]
