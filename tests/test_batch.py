@@ -232,3 +232,24 @@ def test_a_lane_that_fails_before_its_loop_stops_the_other_lane():
     with pytest.raises(RuntimeError, match="reset failed in one lane"):
         run_batch(cfgs, nthread=2)
     assert _ResetFailsInTheSmallerLane.calls < 60_000
+
+
+def test_lanes_plan_with_the_controllers_resolved_before_they_start(monkeypatch):
+    # a file.py plugin edited during a long batch must not change the code of later lanes or
+    # groups: every controller is resolved once, up front, in the caller's thread
+    import threading
+
+    from puma_ismc.episode import plan
+
+    threads = []
+    real = plan.resolve
+
+    def spy(name):
+        threads.append(threading.current_thread() is threading.main_thread())
+        return real(name)
+
+    monkeypatch.setattr(plan, "resolve", spy)
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=0.05), name=f"e{i}", seed=i)
+            for i in range(4)]  # fmt: skip
+    run_batch(cfgs, nthread=2)
+    assert threads and all(threads)
