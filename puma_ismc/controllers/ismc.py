@@ -72,21 +72,6 @@ class ISMCParams:
     phi: float = param(PAPER_PHI, "units of s", "boundary layer of sat(s/φ) and tanh(s/φ)", gt=0.0)
 
 
-def _fast_switch(kind: str, phi: float | np.ndarray):
-    """:func:`~puma_ismc.controllers.switching.switch` (which validates ``kind`` and ``phi``)
-    with its constants held as arrays: a Python float operand costs numpy ≈ 0.2 µs per call to
-    convert, a tenth of an ISMC step. The same values, bit for bit."""
-    sw = switch(kind, phi)  # type: ignore[arg-type]
-    if kind == "sign":
-        return sw
-    inv = np.asarray(1.0 / np.asarray(phi, float))
-    lo, hi = np.asarray(-1.0), np.asarray(1.0)
-    minimum, maximum, tanh = np.minimum, np.maximum, np.tanh
-    if kind == "sat":
-        return lambda s: minimum(maximum(s * inv, lo), hi)
-    return lambda s: tanh(s * inv)
-
-
 def _identity(x):
     return x
 
@@ -137,7 +122,7 @@ class ISMC(SpaceController):
         self.K0, self.K1, self.K2, self.K = (np.asarray(g, float) for g in (p.K0, p.K1, p.K2, p.K))
         self.alpha = float(p.alpha)
         self.switching = p.switching
-        self._sw = _fast_switch(p.switching, p.phi)
+        self._sw = switch(p.switching, p.phi)  # type: ignore[arg-type]
         self._term = p.replaces == "term"
         self._pow = _power(self.alpha)
         self._negK0 = -self.K0

@@ -35,11 +35,15 @@ def switch(kind: Switching, phi: float | np.ndarray):
     phi = _check(kind, phi)
     if kind == "sign":
         return np.sign
-    inv = 1.0 / phi
+    # constants held as arrays: a Python float operand costs numpy ≈ 0.2 µs per call to
+    # convert, a tenth of an ISMC step (the same values, bit for bit)
+    inv = np.asarray(1.0 / phi)
+    lo, hi = np.asarray(-1.0), np.asarray(1.0)
+    minimum, maximum, tanh = np.minimum, np.maximum, np.tanh
     if kind == "sat":
         # minimum/maximum: the same values as np.clip, at a quarter of its call overhead
-        return lambda s: np.minimum(np.maximum(s * inv, -1.0), 1.0)
-    return lambda s: np.tanh(s * inv)
+        return lambda s: minimum(maximum(s * inv, lo), hi)
+    return lambda s: tanh(s * inv)
 
 
 def switch_float(kind: Switching, phi: float) -> Callable[[float], float] | None:
