@@ -17,8 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from puma_ismc.episode import STATE_SPEC, Recording, prepare_plant
-from puma_ismc.exceptions import LogError
+from puma_ismc.episode import STATE_SPEC, Recording
 from puma_ismc.logs.messages import TreeTf, _tf_every, robot_description
 from puma_ismc.logs.schemas import META_EPISODE, META_VERSIONS, TF_RATE_HZ
 from puma_ismc.viewers import geometry
@@ -86,12 +85,11 @@ def write_ros2(
     from mcap.writer import CompressionType
     from mcap_ros2.writer import Writer
 
-    from puma_ismc.logs.writer import metadata, model_mjb
+    from puma_ismc.logs.writer import log_contents
 
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise LogError(f"{path}: exists (pass overwrite=True to replace it)")
-    m = model if model is not None else prepare_plant(rec.config)
+    contents = log_contents(rec, path, model, config_text, overwrite)
+    m = contents.model
     A = rec.arrays
     n = len(A["t"])
     ns = np.rint(np.asarray(A["t"], float) * 1e9).astype(np.int64).tolist()
@@ -102,26 +100,13 @@ def write_ros2(
     pos, quat = tree.poses(A, tf_rows, int(rec.meta.get("state_spec", STATE_SPEC)))
     rel_pos, rel_quat = (a.tolist() for a in geometry.relative_poses(m, pos, quat))
     moving = [int(m.body_jntnum[b]) > 0 for b in range(1, m.nbody)]
-    meta = metadata(rec, m)
-    xml = geometry.plant_xml(m)
-    cfg = (
-        ("config.toml", config_text)
-        if config_text is not None
-        else ("config.json", json.dumps(json.loads(meta["config"]), indent=2))
-    )
-    path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
         w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         schemas = {name: w.register_msgdef(name, text) for name, text in SCHEMAS.items()}
-        w._writer.add_metadata(META_EPISODE, meta)
-        versions = {k: str(v) for k, v in rec.meta.get("versions", {}).items()}
-        if versions:
-            w._writer.add_metadata(META_VERSIONS, versions)
-        for name, data in (
-            ("model.xml", xml.encode()),
-            ("model.mjb", model_mjb(m)),
-            (cfg[0], cfg[1].encode()),
-        ):
+        w._writer.add_metadata(META_EPISODE, contents.metadata)
+        if contents.versions:
+            w._writer.add_metadata(META_VERSIONS, contents.versions)
+        for name, _media, data in contents.attachments:
             w._writer.add_attachment(0, 0, name, "application/octet-stream", data)
 
         def put(topic: str, msg: dict, t: int) -> None:

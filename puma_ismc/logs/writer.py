@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import foxglove
@@ -66,6 +67,46 @@ def model_mjb(m: mujoco.MjModel) -> bytes:
     return buf.tobytes()
 
 
+@dataclass
+class LogContents:
+    """What every episode log holds besides its messages, whichever writer makes it."""
+
+    model: mujoco.MjModel  #: the plant the episode ran on
+    metadata: dict[str, str]  #: the ``puma_ismc.episode`` record (:func:`metadata`)
+    versions: dict[str, str]  #: the libraries' versions, for ``puma_ismc.versions``
+    attachments: list[tuple[str, str, bytes]]  #: (name, media type, data)
+
+
+def log_contents(
+    rec: Recording,
+    path: Path,
+    model: mujoco.MjModel | None,
+    config_text: str | None,
+    overwrite: bool,
+) -> LogContents:
+    """The metadata and attachments of ``rec``'s log (model.xml, model.mjb, and the config as
+    ``config.toml`` if its TOML is given, else ``config.json``), after refusing an existing
+    ``path`` unless ``overwrite``; makes ``path``'s folder."""
+    if path.exists() and not overwrite:
+        raise LogError(f"{path}: exists (pass overwrite=True to replace it)")
+    m = model if model is not None else prepare_plant(rec.config)
+    meta = metadata(rec, m)
+    versions = {k: str(v) for k, v in rec.meta.get("versions", {}).items()}
+    xml = geometry.plant_xml(m)  # warns if the MJCF cannot reproduce the plant
+    config = (
+        ("config.toml", "application/toml", config_text)
+        if config_text is not None
+        else ("config.json", "application/json", json.dumps(json.loads(meta["config"]), indent=2))
+    )
+    attachments = [
+        ("model.xml", "application/xml", xml.encode()),
+        ("model.mjb", "application/x-mujoco-mjb", model_mjb(m)),
+        (config[0], config[1], config[2].encode()),
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return LogContents(m, meta, versions, attachments)
+
+
 def write_mcap(
     rec: Recording,
     path: str | Path,
@@ -103,17 +144,8 @@ def write_mcap(
             rec, path, model=model, config_text=config_text, chunk_size=chunk_size,
             overwrite=overwrite,
         )  # fmt: skip
-    m = model if model is not None else prepare_plant(rec.config)
-    if path.exists() and not overwrite:
-        raise LogError(f"{path}: exists (pass overwrite=True to replace it)")
-    meta = metadata(rec, m)
-    versions = {k: str(v) for k, v in rec.meta.get("versions", {}).items()}
-    xml = geometry.plant_xml(m)  # warns if the MJCF cannot reproduce the plant
-    cfg_name, cfg_type, cfg_data = (
-        ("config.toml", "application/toml", config_text)
-        if config_text is not None
-        else ("config.json", "application/json", json.dumps(json.loads(meta["config"]), indent=2))
-    )
+    contents = log_contents(rec, path, model, config_text, overwrite)
+    m, meta = contents.model, contents.metadata
     ctx = foxglove.Context()
     opts = MCAPWriteOptions(
         compression=MCAPCompression.Zstd,
@@ -121,20 +153,15 @@ def write_mcap(
         compression_threads=compression_threads,
         profile="",
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
         writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx, writer_options=opts)
     except Exception as exc:
         raise LogError(f"{path}: cannot open for writing: {exc}") from exc
     with writer:
         writer.write_metadata(META_EPISODE, meta)
-        if versions:
-            writer.write_metadata(META_VERSIONS, versions)
-        for name, media, data in (
-            ("model.xml", "application/xml", xml.encode()),
-            ("model.mjb", "application/x-mujoco-mjb", model_mjb(m)),
-            (cfg_name, cfg_type, cfg_data.encode()),
-        ):
+        if contents.versions:
+            writer.write_metadata(META_VERSIONS, contents.versions)
+        for name, media, data in contents.attachments:
             writer.attach(log_time=0, create_time=0, name=name, media_type=media, data=data)
         log = make_channels(ctx, json.loads(meta["signal_fields"]), encoding)
         count = 0
