@@ -159,9 +159,9 @@ def _run_group(
 
         def shared(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
             """(n, B, ...): a broadcast view when every plan has the same rows (a constant
-            reference), else stacked."""
+            reference; plans of one reference share its arrays), else stacked."""
             a0 = get(p0)
-            if all(np.array_equal(get(p), a0) for p in plans[1:]):
+            if all(get(p) is a0 or np.array_equal(get(p), a0) for p in plans[1:]):
                 return np.broadcast_to(a0[:, None], (a0.shape[0], B, *a0.shape[1:]))
             return stack(get)
 
@@ -191,7 +191,8 @@ def _run_group(
 #: A batch group runs as this many lanes, each on its own Python thread with its own
 #: ``mujoco.batch.Batch`` and a share of the threads. The engine releases the GIL while it
 #: steps, so while one lane's Python (controller, noise, records) runs, the other lane's
-#: physics does: the Python time hides behind the engine's instead of adding to it.
+#: physics does: no step waits at the barrier of one shared ``Batch``, though each lane still
+#: pays its own Python between its steps.
 LANES = 2
 
 
