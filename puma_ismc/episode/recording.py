@@ -103,12 +103,20 @@ class EpisodeAborted(Exception):
         return bad[0] if bad else self.recordings[0]
 
 
-def errors(cfg: EpisodeConfig, q: np.ndarray, qd: np.ndarray, plan: Plan, sl: slice):
+def errors(
+    cfg: EpisodeConfig,
+    q: np.ndarray,
+    qd: np.ndarray,
+    plan: Plan,
+    sl: slice,
+    x: np.ndarray | None = None,
+):
     """Tracking error and its rate in the controller's space: joint q − q_d, q̇ − q̇_d (rad,
-    rad/s); task x − x_d from eq. 25 and J q̇ − ẋ_d from eq. 19 (m, m/s, eq. 25 frame)."""
+    rad/s); task x − x_d from eq. 25 and J q̇ − ẋ_d from eq. 19 (m, m/s, eq. 25 frame).
+    ``x``: eq. 25 at ``q`` where the caller has it already."""
     if cfg.space == "task":
         return (
-            pm.forward_kinematics(q) - plan.ref.pos[sl],
+            (pm.forward_kinematics(q) if x is None else x) - plan.ref.pos[sl],
             matvec(pm.jacobian(q), qd) - plan.ref.vel[sl],
         )
     return q - plan.ref.pos[sl], qd - plan.ref.vel[sl]
@@ -134,7 +142,8 @@ def finish(
     idx = state_slices(m)
     Q, QD, TAU_CMD = state[:, idx["qpos"]], state[:, idx["qvel"]], state[:, idx["ctrl"]]
     Qm, QDm = Q + plan.noise_q[sl], QD + plan.noise_qd[sl]
-    e, ed = errors(cfg, Q[:, :3], QD[:, :3], plan, sl)
+    x = pm.forward_kinematics(Q[:, :3])
+    e, ed = errors(cfg, Q[:, :3], QD[:, :3], plan, sl, x)
     e_meas, ed_meas = errors(cfg, Qm[:, :3], QDm[:, :3], plan, sl)
     arrays = {
         "t": plan.t[sl],
@@ -151,7 +160,7 @@ def finish(
         "tau_cmd": TAU_CMD,
         "tau": tau,
         "load": plan.load[sl],
-        "x": pm.forward_kinematics(Q[:, :3]),
+        "x": x,
         "x_ref": plan.x_ref[sl],
         "saturated": np.abs(TAU_CMD) > pm.TORQUE_LIMITS[: m.nu],
         "state": state,

@@ -314,7 +314,7 @@ def derived_errors(arrays: dict[str, np.ndarray], config_json: str | None) -> di
     plan = SimpleNamespace(ref=make_reference(cfg).sample(arrays["t"]))
     sl = slice(0, len(arrays["t"]))
     q, qd = arrays["q"][:, :3], arrays["qd"][:, :3]
-    _, ed = errors(cfg, q, qd, plan, sl)
+    _, ed = errors(cfg, q, qd, plan, sl, arrays.get("x"))  # (e is logged; x = eq. 25 at q)
     e_meas, ed_meas = errors(cfg, arrays["q_meas"][:, :3], arrays["qd_meas"][:, :3], plan, sl)
     return {"ed": ed, "e_meas": e_meas, "ed_meas": ed_meas}
 
