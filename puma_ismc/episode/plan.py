@@ -53,18 +53,22 @@ def context(cfg: EpisodeConfig) -> ControlContext:
     return ControlContext(cfg.space, cfg.physics.control_period, pm.TORQUE_LIMITS_ARM.copy())
 
 
-def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
+def validate(
+    cfg: EpisodeConfig, check_controller: bool = True
+) -> tuple[ControllerSpec, dict] | None:
     """Checks that need more than one key, and the controller with its parameters; raise
-    :class:`ConfigError` before any work."""
+    :class:`ConfigError` before any work. Returns :func:`controller_spec` of ``cfg`` where it
+    checked the controller (else None)."""
     ref_space = "task" if cfg.reference.kind == "circle" else "joint"
     if ref_space != cfg.space:
         raise ConfigError(
             f"reference.kind = {cfg.reference.kind!r} is a {ref_space}-space reference but "
             f"space = {cfg.space!r}; use circle with space='task', constant/sinusoid with 'joint'"
         )
+    resolved = None
     if check_controller:  # resolve, validate the parameters and build one: fail before any work
-        spec, params = controller_spec(cfg)
-        spec.build(params, context(cfg))
+        resolved = controller_spec(cfg)
+        resolved[0].build(resolved[1], context(cfg))
     p = cfg.physics
     ratio = p.control_period / p.timestep
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -75,6 +79,7 @@ def validate(cfg: EpisodeConfig, check_controller: bool = True) -> None:
         raise ConfigError(f"duration = {cfg.duration}: must be at least one control period")
     if cfg.space == "task":  # the path's IK, from the reference's own branch (any q(0))
         _check_reachable(cfg.reference, cfg.duration, cfg.initial.ik_guess)
+    return resolved
 
 
 @lru_cache(maxsize=64)
@@ -195,11 +200,9 @@ def plan_episode(
     resolved and its parameters are those of ``cfg.controller.params``. ``resolved`` (optional)
     is ``controller_spec(cfg)`` of a config that has just passed :func:`validate`: neither is
     done again."""
-    if resolved is not None:
-        spec, params = resolved
-    else:
-        validate(cfg, check_controller=spec is None)
-        spec, params = (spec, dict(cfg.controller.params)) if spec else controller_spec(cfg)
+    if resolved is None:
+        resolved = validate(cfg, check_controller=spec is None)
+    spec, params = resolved or (spec, dict(cfg.controller.params))
     dt = cfg.physics.control_period
     n = int(math.floor(cfg.duration / dt + 1e-9))
     t, ref = _cached(_samples, cfg.reference, n, dt)

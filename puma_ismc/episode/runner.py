@@ -28,7 +28,7 @@ from puma_ismc.config import ControllerConfig, EpisodeConfig
 from puma_ismc.controllers.registry import ControllerSpec, instance_spec
 from puma_ismc.disturbances import ModelVariation, build_plant
 from puma_ismc.episode.loop import run_loop
-from puma_ismc.episode.plan import Plan, context, controller_spec, plan_episode, validate
+from puma_ismc.episode.plan import Plan, context, plan_episode, validate
 from puma_ismc.episode.plant import prepare_plant, state_slices
 from puma_ismc.episode.recording import EpisodeAborted, Recording, finish
 from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper
@@ -339,8 +339,7 @@ def run_batch(
     groups: dict[tuple, list[int]] = {}
     resolved = []
     for i, c in enumerate(cfgs):
-        validate(c)
-        resolved.append(controller_spec(c))  # once: the lanes plan with it
+        resolved.append(validate(c))  # the controller resolved once: the lanes plan with it
         groups.setdefault(group_key(c, *resolved[-1]), []).append(i)
     out: list[Recording | None] = [None] * len(cfgs)
     done = 0
