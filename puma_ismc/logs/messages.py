@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -102,6 +103,33 @@ def _tf_every(dt: float, rate: float) -> int:
     return max(1, math.ceil(1.0 / (rate * dt) - 1e-9))
 
 
+@dataclass
+class TfSamples:
+    """The rows of an episode that carry ``/tf`` and ``/joint_states`` (every ``every``-th,
+    at most the ``tf_rate`` of :func:`tf_samples`) and the body poses there."""
+
+    ns: list[int]  #: log time of every row, ns
+    every: int
+    rows: list[int]
+    tree: TreeTf
+    pos: np.ndarray  #: (len(rows), nbody, 3) m, world frame
+    quat: np.ndarray  #: (len(rows), nbody, 4) (w, x, y, z)
+
+
+def tf_samples(rec: Recording, m: mujoco.MjModel, tf_rate: float) -> TfSamples:
+    """Log times and the sampled body poses of ``rec`` on plant ``m``; shared by the writers."""
+    A = rec.arrays
+    t = np.asarray(A["t"], float)
+    n = len(t)
+    ns = np.rint(t * 1e9).astype(np.int64).tolist()
+    dt = float(t[1] - t[0]) if n > 1 else rec.config.physics.control_period
+    every = _tf_every(dt, tf_rate)
+    rows = list(range(0, n, every))
+    tree = TreeTf(m)
+    pos, quat = tree.poses(A, rows, int(rec.meta.get("state_spec", STATE_SPEC)))
+    return TfSamples(ns, every, rows, tree, pos, quat)
+
+
 def iter_messages(
     rec: Recording,
     model: mujoco.MjModel | None = None,
@@ -119,17 +147,11 @@ def iter_messages(
     """
     m = model if model is not None else prepare_plant(rec.config)
     A = rec.arrays
-    t = np.asarray(A["t"], float)
-    n = len(t)
-    ns = np.rint(t * 1e9).astype(np.int64).tolist()
-    dt = float(t[1] - t[0]) if n > 1 else rec.config.physics.control_period
-    every = _tf_every(dt, tf_rate)
-    tf_rows = list(range(0, n, every))
-    tree = TreeTf(m)
-    pos, quat = tree.poses(A, tf_rows, int(rec.meta.get("state_spec", STATE_SPEC)))
-    tf_ns = [ns[k] for k in tf_rows]
-    tfs = tree.tf(tf_ns, pos, quat)
-    jss = tree.joint_states(tf_ns, A, tf_rows)
+    tf = tf_samples(rec, m, tf_rate)
+    ns, every, n = tf.ns, tf.every, len(tf.ns)
+    tf_ns = [ns[k] for k in tf.rows]
+    tfs = tf.tree.tf(tf_ns, tf.pos, tf.quat)
+    jss = tf.tree.joint_states(tf_ns, A, tf.rows)
     control = control_payloads(A, signal_fields(rec), encoding)
     events: dict[int, list[Event]] = {}
     for k, ev in episode_events(rec):

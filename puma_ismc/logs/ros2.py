@@ -15,10 +15,9 @@ import json
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
-from puma_ismc.episode import STATE_SPEC, Recording
-from puma_ismc.logs.messages import TreeTf, _tf_every, robot_description
+from puma_ismc.episode import Recording
+from puma_ismc.logs.messages import robot_description, tf_samples
 from puma_ismc.logs.schemas import META_EPISODE, META_VERSIONS, TF_RATE_HZ
 from puma_ismc.viewers import geometry
 
@@ -91,13 +90,9 @@ def write_ros2(
     contents = log_contents(rec, path, model, config_text, overwrite)
     m = contents.model
     A = rec.arrays
-    n = len(A["t"])
-    ns = np.rint(np.asarray(A["t"], float) * 1e9).astype(np.int64).tolist()
-    dt = float(A["t"][1] - A["t"][0]) if n > 1 else rec.config.physics.control_period
-    every = _tf_every(dt, tf_rate)
-    tf_rows = list(range(0, n, every))
-    tree = TreeTf(m)
-    pos, quat = tree.poses(A, tf_rows, int(rec.meta.get("state_spec", STATE_SPEC)))
+    tf = tf_samples(rec, m, tf_rate)
+    ns, every, tf_rows, tree, pos, quat = tf.ns, tf.every, tf.rows, tf.tree, tf.pos, tf.quat
+    n = len(ns)
     rel_pos, rel_quat = (a.tolist() for a in geometry.relative_poses(m, pos, quat))
     moving = [int(m.body_jntnum[b]) > 0 for b in range(1, m.nbody)]
     with open(path, "wb") as f:
