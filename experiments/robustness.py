@@ -34,7 +34,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from experiments.common import CONFIG_DIR, default_out, json_safe  # noqa: E402
-from experiments.common.cli import add_controller_option  # noqa: E402
+from experiments.common.cli import add_controller_option, with_added_controllers  # noqa: E402
 from puma_ismc.config import (  # noqa: E402
     ConfigError,
     ControllerTables,
@@ -147,8 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"--episodes = {args.episodes}: must be ≥ 1")
             overrides.append(f"draws={args.episodes}")
         cfg = load_experiment(args.config, overrides, cls=RobustnessConfig)
-        if args.controllers:
-            cfg = dataclasses.replace(cfg, controllers=(*cfg.controllers, *args.controllers))
+        cfg = with_added_controllers(cfg, args)
         cfg.ranges.check()
         if not (args.scheduler == "local" or args.scheduler.startswith("tcp://")):
             raise ConfigError(f"--scheduler {args.scheduler!r}: must be 'local' or tcp://HOST:PORT")

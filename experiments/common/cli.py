@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from datetime import datetime
 from pathlib import Path
@@ -87,6 +88,13 @@ def add_controller_option(ap: argparse.ArgumentParser) -> None:
         "puma_ismc.controllers) or a class by import path, module:Class or file.py:Class; its "
         "parameters come from [controller.params] (--set controller.params.Kp=300); repeatable",
     )
+
+
+def with_added_controllers(cfg, args: argparse.Namespace):
+    """``cfg`` with the controllers of :func:`add_controller_option` appended to its list."""
+    if not args.controllers:
+        return cfg
+    return dataclasses.replace(cfg, controllers=(*cfg.controllers, *args.controllers))
 
 
 def json_safe(x):

@@ -7,7 +7,6 @@ The terminal shows progress, the summary, the claims table and the time of each 
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from collections.abc import Callable
@@ -15,7 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from experiments.common import outputs
-from experiments.common.cli import make_out, parser
+from experiments.common.cli import make_out, parser, with_added_controllers
 from experiments.common.notes import RunResult
 from experiments.common.simulation import claim_rows, group, simulate
 from puma_ismc import replay, report
@@ -70,8 +69,7 @@ def run_experiment(
         if args.seeds is not None:
             overrides.append(f"seeds={args.seeds}")
         cfg = load_experiment(args.config, overrides)
-        if args.controllers:
-            cfg = dataclasses.replace(cfg, controllers=(*cfg.controllers, *args.controllers))
+        cfg = with_added_controllers(cfg, args)
         episodes = cfg.episodes()
         for ep in episodes:
             validate(ep)
