@@ -3,15 +3,18 @@
     python -m experiments.benchmark [--out DIR] [--quick] [--repeats N]
 
 On the locked 3-DOF model (RK4, h = 1 ms, 10 s episodes; ``--quick``: 1 s, fewer repeats, a
-small sweep), the ratios of issue 11, each a ratio of medians of repeats taken in this run:
+small sweep), the ratios of issue 11, each a ratio of medians of repeats taken in this run.
+Each path's *floor* is :class:`experiments.common.floor.Floor`: ``mujoco.rollout`` of the same
+plants from the same first states with the inputs each recorded step gave the engine (ctrl and
+qfrc_applied: the torque, the load, a non-ideality's applied force), open loop. It replays the
+episodes' own trajectories, which the benchmark checks (``floor_replay_rad``, the largest |Δq|
+at the last step, must be 0; a ratio whose floor ran another trajectory has ``met`` None):
 
 * ``joint/floor``: a joint-space paper episode (ISMC with sat, noise, load, recording) over
-  ``mujoco.rollout`` of the same model for the same number of steps, open loop (the torques the
-  episode applied). Target ≤ 2.0.
+  its floor. Target ≤ 2.0.
 * ``task/floor``: the same for the task-space episode (the circle, ISMC). Target ≤ 2.5.
 * ``batch/floor``: ``run_batch`` of 64 Monte-Carlo episodes (the robustness study's draws) over
-  ``mujoco.rollout`` of the same 64 plants open loop, ``nthread`` = the batch's threads (all
-  cores). Target ≤ 1.25.
+  their floor (the 64 plants, ``nthread`` = the batch's threads, all cores). Target ≤ 1.25.
 * ``mcap/episode``: writing one joint episode's MCAP (``puma_ismc.logs.write_mcap``) over the
   episode's simulation time; met only with a file of at most 2.5 MB. Target ≤ 0.5.
 * ``experiment/simulation``: the wall time of ``python -m experiments.task_space --no-serve``
@@ -22,13 +25,11 @@ small sweep), the ratios of issue 11, each a ratio of medians of repeats taken i
 * ``tune/floor``: the first two batches of a tuning study of PD plus gravity in joint space,
   run as ``experiments.tune`` runs them (the default tune config: ``batch`` trials asked at
   once, all their conditions in one ``run_batch``, measured by the objective, pruned and told
-  to the SQLite storage), over ``mujoco.rollout`` of every episode they ran, open loop.
-  Target ≤ 1.3.
+  to the SQLite storage), over the floor of every episode they ran. Target ≤ 1.3.
 * ``matrix/floor``: the simulation of the robustness matrix (``experiments.robustness_matrix``:
   two of its groups as the study runs them, the friction sweep's magnitudes sharing batches
   and the realistic preset, 3 seeds, the first stage of robustness draws): the time of the
-  study's ``run_batch`` calls, over ``mujoco.rollout`` of the same batches' plants open loop.
-  Target ≤ 1.3.
+  study's ``run_batch`` calls, over the floor of each batch, run right after it. Target ≤ 1.3.
 * ``sweep_memory``: the peak RSS of ``experiments.robustness --episodes 400`` over that of
   ``--episodes 100`` (each in its own process). Target ≤ 1.2.
 
@@ -58,10 +59,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import mujoco
-import numpy as np
-from mujoco import rollout
-
+from experiments.common.floor import Floor
 from puma_ismc.config import ControllerConfig, EpisodeConfig, ReferenceConfig
 from puma_ismc.disturbances import build_plant
 from puma_ismc.episode import prepare_plant, run_batch, run_episode
@@ -98,28 +96,16 @@ def interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str,
     return times
 
 
-def open_loop(models: list[mujoco.MjModel], recs, nthread: int):
-    """A ``mujoco.rollout`` call of the recordings' plants from their q(0), with the torques they
-    commanded held over each control period: the engine's floor for the same steps."""
-    m0 = models[0]
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    x0 = np.empty((len(recs), mujoco.mj_stateSize(m0, spec)))
-    for i, (m, r) in enumerate(zip(models, recs, strict=True)):
-        d = mujoco.MjData(m)
-        d.qpos[:] = r.q[0]
-        d.qvel[:] = r.qd[0]
-        mujoco.mj_forward(m, d)
-        mujoco.mj_getState(m, d, x0[i], spec)
-    sub = recs[0].meta["substeps"]
-    ctrl = np.stack([np.repeat(r.tau_cmd, sub, axis=0) for r in recs])
-    datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
-    model_arg = models if len(models) > 1 else models[0]
-    return lambda: rollout.rollout(model_arg, datas, x0, ctrl)
-
-
 def _ratio(name: str, measured: float | None, note: str = "", **extra) -> dict:
+    """A ratio against its target. ``floor_replay_rad`` (in ``extra``), the largest |Δq| between
+    the floor's rollout and the recorded episodes: a ratio whose floor ran another trajectory
+    compares unlike work, and is reported with ``met`` None."""
     op, bound = TARGETS[name]
-    if measured is None:
+    replay = extra.get("floor_replay_rad")
+    if measured is not None and replay:
+        met = None
+        note = note or f"the floor did not replay the episodes (max |Δq| {replay:.3g} rad)"
+    elif measured is None:
         met = None
     else:
         met = bool(measured <= bound) if op == "≤" else bool(measured >= bound)
@@ -211,21 +197,13 @@ def sweep_memory_ratio(small: int, large: int, duration: float | None) -> dict:
     )
 
 
-class _Torques:
-    """What :func:`open_loop` reads of a recording: q(0), q̇(0), the commanded torques."""
-
-    def __init__(self, rec) -> None:
-        self.q, self.qd = rec.q[:1].copy(), rec.qd[:1].copy()
-        self.tau_cmd = rec.tau_cmd.copy()
-        self.meta = {"substeps": rec.meta["substeps"]}
-
-
 def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
     """``matrix/floor``: the robustness matrix's simulation of two of its groups (the friction
     sweep, whose magnitudes share batches, and the realistic preset), timed at its own
-    ``run_batch`` calls, over ``mujoco.rollout`` of each of those batches open loop, the two
-    interleaved over ``repeats`` rounds. A first run records each batch's episodes and torques
-    (only what the floor needs, not the recordings)."""
+    ``run_batch`` calls, over the :class:`~experiments.common.floor.Floor` of each of those
+    batches, each batch's floor run right after it (so that a change of the machine's load
+    biases neither side), over ``repeats`` rounds. A first run records what each batch's floor
+    needs (not the recordings) and checks that the floors replay the batches' trajectories."""
     from experiments import robustness_matrix as rm
     from experiments.common.batches import run_kept
 
@@ -234,40 +212,45 @@ def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
         sets.append(f"overrides=['load.time={duration / 2!r}']")
     conds = [c for c in rm.plan(rm.load_config(None, sets)) if c.effect in ("friction", "preset")]
     parts = [[c.config for c in g] for g in rm.groups(conds)]
-    batches: list[tuple[list, list]] = []
+    floors: list[Floor] = []
+    sizes: list[int] = []
 
     def record(cfgs, tags):
         recs = run_kept(cfgs, tags)
-        batches.append((cfgs, [_Torques(r) for r in recs]))
+        floors.append(Floor.of(_plants(cfgs, None), recs, nthread))
+        sizes.append(len(cfgs))
         return recs
 
     for p in parts:
         rm.simulate_group(p, run_batch=record)
-    floors = [open_loop(_plants(cfgs, None), recs, nthread) for cfgs, recs in batches]
-    spent = [0.0]
+    replay = max(f.replays() for f in floors)
+    spent = {"matrix": 0.0, "matrix_floor": 0.0}
+    calls = [0]
 
     def timed_batch(cfgs, tags):
         t0 = time.perf_counter()
         recs = run_kept(cfgs, tags)
-        spent[0] += time.perf_counter() - t0
+        t1 = time.perf_counter()
+        floors[calls[0]]()
+        spent["matrix"] += t1 - t0
+        spent["matrix_floor"] += time.perf_counter() - t1
+        calls[0] += 1
         return recs
 
-    study, floor = [], []
+    times: dict[str, list[float]] = {k: [] for k in spent}
     for _ in range(repeats):
-        spent[0] = 0.0
+        spent.update(matrix=0.0, matrix_floor=0.0)
+        calls[0] = 0
         for p in parts:
             rm.simulate_group(p, run_batch=timed_batch)
-        study.append(spent[0])
-        t0 = time.perf_counter()
-        for f in floors:
-            f()
-        floor.append(time.perf_counter() - t0)
+        for k, v in spent.items():
+            times[k].append(v)
     return {
-        "matrix": {"median_s": statistics.median(study), "times_s": study},
-        "matrix_floor": {"median_s": statistics.median(floor), "times_s": floor},
-        "episodes": sum(len(c) for c, _ in batches),
-        "batches": len(batches),
+        **{k: {"median_s": statistics.median(v), "times_s": v} for k, v in times.items()},
+        "episodes": sum(sizes),
+        "batches": sizes,
         "conditions": [c.key for c in conds],
+        "floor_replay_rad": replay,
     }
 
 
@@ -317,10 +300,11 @@ def tune_timing(
     floors = []
     for eps in calls:  # each call's torques, then its recordings are dropped
         recs = run_batch(eps, nthread=nthread)
-        floors.append(open_loop(_plants(eps, None), recs, nthread))
+        floors.append(Floor.of(_plants(eps, None), recs, nthread))
         del recs
     ev = tuning.Evaluator(tc.objective)
     info = {
+        "floor_replay_rad": max(f.replays() for f in floors),
         "trials": batches * batch, "batches": batches, "run_batch_calls": len(calls),
         "episodes": sum(len(c) for c in calls), "staged": tc.study.staged,
         "episode_duration_s": st.experiment.episode.duration,
@@ -357,6 +341,8 @@ def run(
             log[k] = {"median_s": med[k], "times_s": ts}
             print(f"  {k}: median {med[k] * 1e3:.1f} ms over {reps}", flush=True)
 
+    floors = {"floor": Floor.of([plant], [rec], 1), "task_floor": Floor.of([tplant], [trec], 1)}
+    replay = {k: f.replays() for k, f in floors.items()}  # each floor runs its episode's steps
     n_steps = rec.meta["substeps"] * len(rec.t)
     print(f"benchmark: {n_steps} physics steps per episode, {nthread} threads", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -365,10 +351,10 @@ def run(
         path = Path(tmp) / "episode.mcap"
         timed(
             {
-                "floor": open_loop([plant], [rec], 1),
+                "floor": floors["floor"],
                 "joint": lambda: run_episode(joint, plant),
                 "mcap": lambda: write_mcap(rec, path, model=plant),
-                "task_floor": open_loop([tplant], [trec], 1),
+                "task_floor": floors["task_floor"],
                 "task": lambda: run_episode(task, tplant),
             },
             repeats,
@@ -386,9 +372,11 @@ def run(
     mc = [episode_for(joint, "ismc_sat", d) for d in draws(episodes, root_seed=2026)]
     mc_models = _plants(mc, None)
     mc_recs = run_batch(mc, nthread=nthread)
+    floors["batch_floor"] = Floor.of(mc_models, mc_recs, nthread)
+    replay["batch_floor"] = floors["batch_floor"].replays()
     timed(
         {
-            "batch_floor": open_loop(mc_models, mc_recs, nthread),
+            "batch_floor": floors["batch_floor"],
             "batch": lambda: run_batch(mc, nthread=nthread),
         },
         max(1, min(3, repeats)),
@@ -404,10 +392,18 @@ def run(
         print(f"  {k}: median {med[k] * 1e3:.1f} ms over {len(mx[k]['times_s'])}", flush=True)
     mcap_ratio = med["mcap"] / med["joint"]
     ratios = {
-        "joint/floor": _ratio("joint/floor", med["joint"] / med["floor"]),
-        "task/floor": _ratio("task/floor", med["task"] / med["task_floor"]),
+        "joint/floor": _ratio(
+            "joint/floor", med["joint"] / med["floor"], floor_replay_rad=replay["floor"]
+        ),
+        "task/floor": _ratio(
+            "task/floor", med["task"] / med["task_floor"], floor_replay_rad=replay["task_floor"]
+        ),
         "batch/floor": _ratio(
-            "batch/floor", med["batch"] / med["batch_floor"], episodes=episodes, nthread=nthread
+            "batch/floor",
+            med["batch"] / med["batch_floor"],
+            episodes=episodes,
+            nthread=nthread,
+            floor_replay_rad=replay["batch_floor"],
         ),
         "mcap/episode": _ratio("mcap/episode", mcap_ratio, mcap_bytes=mcap_bytes),
         "experiment/simulation": (
@@ -426,6 +422,7 @@ def run(
             episodes=mx["episodes"],
             batches=mx["batches"],
             conditions=mx["conditions"],
+            floor_replay_rad=mx["floor_replay_rad"],
         ),  # fmt: skip
     }
     mc_ = ratios["mcap/episode"]
