@@ -232,12 +232,15 @@ def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
         recs = run_kept(cfgs, tags)
         t1 = time.perf_counter()
         floors[calls[0]]()
+        t2 = time.perf_counter()
         spent["matrix"] += t1 - t0
-        spent["matrix_floor"] += time.perf_counter() - t1
+        spent["matrix_floor"] += t2 - t1
+        per_batch[calls[0]] = (t1 - t0, t2 - t1)
         calls[0] += 1
         return recs
 
     times: dict[str, list[float]] = {k: [] for k in spent}
+    per_batch = [(0.0, 0.0)] * len(floors)  # (study, floor) s of each batch, the last round
     for _ in range(repeats):
         spent.update(matrix=0.0, matrix_floor=0.0)
         calls[0] = 0
@@ -249,6 +252,7 @@ def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
         **{k: {"median_s": statistics.median(v), "times_s": v} for k, v in times.items()},
         "episodes": sum(sizes),
         "batches": sizes,
+        "batch_times_s": per_batch,
         "conditions": [c.key for c in conds],
         "floor_replay_rad": replay,
     }

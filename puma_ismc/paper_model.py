@@ -229,10 +229,14 @@ def gravity(q: np.ndarray, p: Table1 = TABLE1) -> np.ndarray:
     Sign convention of Armstrong et al.: at q = 0 (upper arm horizontal, forearm vertical up),
     G = (0, g1 + g4, g4) = (0, -36.95, 0.249).
     """
-    _, _, S2, C2, _, _, S23, C23 = _trig(q)
+    q = np.asarray(q, dtype=float)
+    q2, q23 = q[..., 1], q[..., 1] + q[..., 2]  # only the four sines/cosines G needs: a
+    S2, C2, S23, C23 = np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)  # controller's step
     G3 = p.g2 * S23 + p.g4 * C23 + p.g5 * S23
     G2 = p.g1 * C2 + p.g3 * S2 + G3
-    return np.stack([np.zeros_like(G2), G2, G3], axis=-1)
+    out = np.zeros((*q.shape[:-1], 3))  # (filled in place: np.stack costs as much as G)
+    out[..., 1], out[..., 2] = G2, G3
+    return out
 
 
 def potential_energy(q: np.ndarray, p: Table1 = TABLE1) -> np.ndarray:
