@@ -102,7 +102,40 @@ def test_task_kinematics_fast_path_same_bits_single_and_batch_and_equals_eq_25_2
     np.testing.assert_allclose(tau, matvec_t(J, f), rtol=0, atol=1e-12)
 
 
-def test_lanes_do_not_change_the_episodes(monkeypatch):
+@pytest.fixture
+def small_lanes(monkeypatch):
+    """Lanes of one episode or more, so that a handful of episodes exercises them."""
+    from puma_ismc.episode import runner
+
+    monkeypatch.setattr(runner, "LANE_MIN_EPISODES", 1)
+
+
+def test_a_small_group_runs_as_one_lane_on_every_thread(monkeypatch):
+    # fewer than LANES × LANE_MIN_EPISODES episodes: one lane, in the caller's thread, with
+    # all the threads for its Batch (two lanes would mostly wait for the GIL)
+    import threading
+
+    from puma_ismc.episode import runner
+
+    ran = []
+    real = runner._run_group
+
+    def spy(group, *a, **k):
+        ran.append((len(group), k["nthread"], threading.current_thread().name))
+        return real(group, *a, **k)
+
+    monkeypatch.setattr(runner, "_run_group", spy)
+    n = runner.LANES * runner.LANE_MIN_EPISODES - 1
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=0.02), name=f"e{i}", seed=i)
+            for i in range(n)]  # fmt: skip
+    run_batch(cfgs, nthread=2)
+    assert ran == [(n, 2, threading.current_thread().name)]
+    ran.clear()
+    run_batch([*cfgs, dataclasses.replace(cfgs[0], name="one-more")], nthread=2)
+    assert sorted(r[:2] for r in ran) == [(n // 2 + 1, 1)] * 2
+
+
+def test_lanes_do_not_change_the_episodes(monkeypatch, small_lanes):
     # two lanes (the default on ≥ 2 cores) or one (nthread=1): the same arrays, in order
     import threading
 
@@ -125,8 +158,9 @@ def test_lanes_do_not_change_the_episodes(monkeypatch):
     assert ran == [(["e0", "e1", "e2", "e3", "e4"], threading.current_thread().name)]
     ran.clear()
     two = run_batch(cfgs, nthread=2)
-    # the group split in two lanes, 3 + 2 episodes, each on a lane thread of its own
-    assert sorted(names for names, _ in ran) == [["e0", "e1", "e2"], ["e3", "e4"]]
+    # the group split in two lanes, 3 + 2 episodes (every other one, so that the lanes share
+    # a sorted group's costs), each on a lane thread of its own
+    assert sorted(names for names, _ in ran) == [["e0", "e2", "e4"], ["e1", "e3"]]
     threads = [th for _, th in ran]
     assert len(set(threads)) == 2 and all(th.startswith("puma-ismc-lane") for th in threads)
     assert [r.name for r in two] == [c.name for c in cfgs]
@@ -140,7 +174,9 @@ import os, signal, sys, threading
 import numpy as np
 signal.signal(signal.SIGINT, signal.default_int_handler)
 from puma_ismc.config import ControllerConfig, EpisodeConfig
-from puma_ismc.episode import EpisodeAborted, run_batch
+from puma_ismc.episode import EpisodeAborted, run_batch, runner
+
+runner.LANE_MIN_EPISODES = 1  # two episodes, two lanes
 
 
 class SignalsOnceBothLanesRun:
@@ -207,7 +243,7 @@ class _FailsInTheSmallerLane:
         return np.zeros_like(q)
 
 
-def test_a_lane_that_raises_keeps_the_other_lanes_episodes():
+def test_a_lane_that_raises_keeps_the_other_lanes_episodes(small_lanes):
     from puma_ismc.episode import EpisodeAborted
 
     ctrl = ControllerConfig(f"{__name__}:_FailsInTheSmallerLane")
@@ -217,9 +253,10 @@ def test_a_lane_that_raises_keeps_the_other_lanes_episodes():
         run_batch(cfgs, nthread=2)
     recs = exc.value.recordings
     assert [r.name for r in recs] == [c.name for c in cfgs]
-    assert [r.status for r in recs] == ["ok"] * 3 + ["error"] * 2
-    assert [len(r.t) for r in recs] == [300] * 3 + [100] * 2
-    assert "forced in one lane" in recs[-1].message
+    # the lane of two holds e1 and e3
+    assert [r.status for r in recs] == ["ok", "error", "ok", "error", "ok"]
+    assert [len(r.t) for r in recs] == [300, 100, 300, 100, 300]
+    assert "forced in one lane" in recs[3].message
     assert isinstance(exc.value.__cause__, RuntimeError)
 
 
@@ -236,7 +273,7 @@ class _Overflows:
         return (q + 1.0) * 1e308 * 10.0
 
 
-def test_lanes_run_in_the_callers_numpy_error_state():
+def test_lanes_run_in_the_callers_numpy_error_state(small_lanes):
     from puma_ismc.episode import EpisodeAborted
 
     ctrl = ControllerConfig(f"{__name__}:_Overflows")
@@ -270,7 +307,7 @@ class _ResetFailsInTheSmallerLane:
 STOPS: list = []  # the stop events of the batches run under _recorded_stop
 
 
-def test_a_lane_that_fails_before_its_loop_stops_the_other_lane(monkeypatch):
+def test_a_lane_that_fails_before_its_loop_stops_the_other_lane(monkeypatch, small_lanes):
     # no steps to keep from the failing lane: the error comes out as it is, and the other lane
     # stops at its next step instead of simulating its 60 s episodes. Its controller holds its
     # first step until the failing lane has set the stop event (recorded, not timed): it is
@@ -294,7 +331,7 @@ def test_a_lane_that_fails_before_its_loop_stops_the_other_lane(monkeypatch):
     assert _ResetFailsInTheSmallerLane.calls == 1
 
 
-def test_lanes_plan_with_the_controllers_resolved_before_they_start(monkeypatch):
+def test_lanes_plan_with_the_controllers_resolved_before_they_start(monkeypatch, small_lanes):
     # a file.py plugin edited during a long batch must not change the code of later lanes or
     # groups: every controller is resolved once, up front, in the caller's thread
     import threading

@@ -205,12 +205,20 @@ def _run_group(
     return recs
 
 
-#: A batch group runs as this many lanes, each on its own Python thread with its own
-#: ``mujoco.batch.Batch`` and a share of the threads. The engine releases the GIL while it
-#: steps, so while one lane's Python (controller, noise, records) runs, the other lane's
-#: physics does: no step waits at the barrier of one shared ``Batch``, though each lane still
-#: pays its own Python between its steps.
+#: A batch group of at least ``LANES * LANE_MIN_EPISODES`` episodes runs as this many lanes,
+#: each on its own Python thread with its own ``mujoco.batch.Batch`` and a share of the
+#: threads. The engine releases the GIL while it steps, so while one lane's Python (controller,
+#: noise, records) runs, the other lane's physics does: no step waits at the barrier of one
+#: shared ``Batch``, though each lane still pays its own Python between its steps.
 LANES = 2
+#: Fewest episodes a lane of a split group gets. A smaller group runs as one lane on all the
+#: threads: with few episodes a lane's physics between two steps is shorter than its Python,
+#: and two lanes then mostly wait for the GIL and for each other's wake-up. Measured on 2 cores
+#: (10 s joint-space episodes, µs per control step, one lane on 2 threads against two lanes):
+#: PD+G on the realistic preset, 6 episodes 78 against 179, 16: 174 against 182, 32: 291
+#: against 312, 64: 575 against 578; the paper's ISMC, 32: 202 against 237, 64: 382 against
+#: 355 (``python -m experiments.benchmark``'s batch/floor is a group of 64).
+LANE_MIN_EPISODES = 32
 
 
 def _run_lanes(
@@ -222,10 +230,11 @@ def _run_lanes(
     nthread: int,
 ) -> list[Recording]:
     """Plan and run a batch group (validated configs, with their resolved controller spec and
-    parameters), split into :data:`LANES` lanes run side by side; each lane draws its episodes'
-    noise itself, which numpy does without the GIL. The closed form, numpy under the GIL, runs
-    as one lane. The episodes' arrays do not depend on how the group is split: each is computed
-    elementwise. Each lane runs in a copy of the caller's context (``np.errstate`` included)."""
+    parameters), split into up to :data:`LANES` lanes of :data:`LANE_MIN_EPISODES` or more run
+    side by side; each lane draws its episodes' noise itself, which numpy does without the GIL.
+    The closed form, numpy under the GIL, runs as one lane. The episodes' arrays do not depend
+    on how the group is split: each is computed elementwise. Each lane runs in a copy of the
+    caller's context (``np.errstate`` included)."""
     spec = resolved[0][0]
     if not spec.batchable:
         warnings.warn(
@@ -235,11 +244,14 @@ def _run_lanes(
             stacklevel=3,
         )
     threads = nthread if nthread > 0 else os.cpu_count() or 1
-    lanes = min(LANES, threads, len(cfgs)) if engine == "mujoco" else 1
+    fits = max(1, len(cfgs) // LANE_MIN_EPISODES)
+    lanes = min(LANES, threads, fits) if engine == "mujoco" else 1
     if lanes == 1:
         plans = [plan_episode(c, resolved=r) for c, r in zip(cfgs, resolved, strict=True)]
         return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
-    parts = np.array_split(np.arange(len(cfgs)), lanes)
+    # every lanes-th episode: a group is often sorted by a magnitude that sets the cost of its
+    # physics (friction, say), and the lanes should take as long as each other
+    parts = [np.arange(i, len(cfgs), lanes) for i in range(lanes)]
     shares = [threads // lanes + (i < threads % lanes) for i in range(lanes)]
     stop = threading.Event()
 
@@ -275,13 +287,16 @@ def _run_lanes(
             stop.set()
             wait(futures)
             cause = exc
-    recs: list[Recording] = []
-    for f in futures:
+    placed: list[Recording | None] = [None] * len(cfgs)  # back in the order of cfgs
+    for ix, f in zip(parts, futures, strict=True):
         try:
-            recs += f.result()
+            got = f.result()
         except EpisodeAborted as exc:
-            recs += exc.recordings
+            got = exc.recordings
             cause = cause or exc.__cause__
+        for i, r in zip(ix.tolist(), got, strict=True):
+            placed[i] = r
+    recs = [r for r in placed if r is not None]
     if cause is not None:  # even if every lane had finished: the caller asked to stop
         raise EpisodeAborted(recs) from cause
     return recs
