@@ -54,7 +54,7 @@ class Tuning:
 
 @dataclass
 class _Tuned:
-    study: Any  #: the Optuna study
+    study: Any  #: the Optuna study (in memory, as stored)
     storage: str
     wall: float  #: s of the trials
 
@@ -163,7 +163,7 @@ class Tune(Study):
             print(f"\ninterrupted: the study is in {storage}; continue it with --resume "
                   f"--out {out}", file=sys.stderr)  # fmt: skip
             return 130
-        return _Tuned(study, storage, time.perf_counter() - t0)
+        return _Tuned(study.study, storage, time.perf_counter() - t0)
 
     def write(self, tuned: _Tuned | int, run: Run) -> int:
         if isinstance(tuned, int):  # interrupted: the study stays in its storage

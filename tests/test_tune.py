@@ -165,13 +165,28 @@ def test_a_killed_study_resumes_to_the_same_trials(reference_study, tmp_path, mo
 
     st = optuna.load_study(study_name="joint-pd_gravity", storage=f"sqlite:///{out / 'study.db'}")
     states = [t.state.name for t in st.get_trials()]
-    assert states == ["COMPLETE", "COMPLETE", "RUNNING", "RUNNING"]
+    assert states == ["COMPLETE", "COMPLETE"]  # the first batch; the killed one is not stored
     monkeypatch.setattr(tuning.Evaluator, "__call__", real)
     with pytest.raises(SystemExit):  # without --resume the stored study is not overwritten
         main(["--controller", "pd_gravity", "--trials", "4", *SHORT, "--out", str(out),
               "--force"])  # fmt: skip
     assert main([*args, "--resume"]) == 0
     assert params_and_values(out) == params_and_values(reference_study)
+
+
+def test_resume_refuses_a_study_with_unfinished_trials(tmp_path):
+    """An older driver left asked trials RUNNING in the storage; this one writes finished
+    batches only, and says so rather than mixing trial numbers."""
+    import optuna
+
+    tc = tuning.load_tune(None, TWO_CONDITIONS)
+    s = tuning.setup(tc, "pd_gravity", "joint")
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    old = optuna.create_study(study_name=s.study_name, storage=url, direction="minimize")
+    old.set_user_attr("declaration", tuning.declaration(tc, s))
+    old.ask()
+    with pytest.raises(ConfigError, match=r"holds unfinished trials \[0\]"):
+        tuning.open_study(tc, s, url, resume=True)
 
 
 def test_trials_on_a_dask_local_cluster_are_the_local_ones(reference_study, tmp_path):
@@ -289,10 +304,13 @@ def test_a_batch_of_trials_gives_the_objective_values_of_trials_run_one_by_one()
 
 
 def _study_of(tc, s, path, evaluate):
-    st = tuning.open_study(tc, s, f"sqlite:///{path}", resume=False)
-    tuning.run_study(tc, s, st, evaluate)
-    return [(t.number, t.state.name, t.value, dict(t.params), dict(t.intermediate_values),
-             dict(t.user_attrs)) for t in st.get_trials()]  # fmt: skip
+    ts = tuning.run_study(tc, s, tuning.open_study(tc, s, f"sqlite:///{path}", resume=False),
+                          evaluate)  # fmt: skip
+    rows = [[(t.number, t.state.name, t.value, dict(t.params), dict(t.intermediate_values),
+              dict(t.user_attrs), dict(t.system_attrs)) for t in st.get_trials()]
+            for st in (ts.study, ts.stored)]  # fmt: skip
+    assert rows[0] == rows[1]  # the storage holds the study as it ran in memory
+    return [r[:6] for r in rows[1]]
 
 
 def test_one_run_batch_a_batch_prunes_as_the_staged_study_and_gives_its_trials(

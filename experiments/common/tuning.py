@@ -14,10 +14,13 @@ even with the episodes of the pruned trials, because the loop's Python between s
 by more episodes. Only the driver touches the storage; workers get episodes and return numbers.
 
 Reproducible: the sampler is made anew for each batch with a seed drawn from (study seed,
-trials so far), so a study's trials depend only on its seed and its stored history; a killed
-study's asked but unfinished trials (RUNNING in the storage) are run again with their stored
-parameters on ``--resume``, so a resumed study has the same trials as one that was never
-killed, and Dask gives the same trials as a local run.
+trials so far), so a study's trials depend only on its seed and its stored history. The driver
+runs the study in memory and writes each batch's trials to the storage once they are all
+finished (:class:`TuningStudy`), so the storage never holds a half-run batch: a killed study
+resumes with ``--resume`` from its last stored batch, asks the next batch with the same seed,
+and has the same trials as one that was never killed; Dask gives the same trials as a local
+run. (A kill while a batch is being written, a few ms, leaves part of it stored; the resumed
+study then goes on from there, with other trials than an unbroken one.)
 """
 
 from __future__ import annotations
@@ -431,10 +434,35 @@ def _pruner(optuna, tc: TuneConfig):
     return optuna.pruners.MedianPruner(n_startup_trials=tc.study.startup_trials)
 
 
-def open_study(tc: TuneConfig, s: Setup, storage: str, *, resume: bool, study_name: str = ""):
+@dataclass(frozen=True)
+class TuningStudy:
+    """A study as the driver runs it: ``study`` in memory (what the sampler, the pruner and the
+    outputs read) and ``stored``, the same study in its RDB storage, written one finished batch
+    at a time (:meth:`save`). Asking, reporting and telling a trial in SQLite costs some twenty
+    transactions (≈ 40 ms a trial, as long as the PD+G episodes of a trial take to simulate);
+    a finished trial is written in one."""
+
+    study: Any
+    stored: Any
+
+    @property
+    def study_name(self) -> str:
+        return self.stored.study_name
+
+    def save(self, first: int) -> None:
+        """Write the in-memory trials numbered ``first`` and later (all finished) to the
+        storage, in order, one transaction each."""
+        self.stored.add_trials([t for t in self.study.get_trials() if t.number >= first])
+
+
+def open_study(
+    tc: TuneConfig, s: Setup, storage: str, *, resume: bool, study_name: str = ""
+) -> TuningStudy:
     """Create the study in ``storage`` (an Optuna RDB URL, e.g. sqlite:///study.db), or load it
-    with ``resume``; ConfigError when it exists without ``resume``, is missing with it, or was
-    declared otherwise."""
+    with ``resume``, and its copy in memory (with the stored trials, or the paper's gains
+    enqueued first when there are none); ConfigError when it exists without ``resume``, is
+    missing with it, was declared otherwise, or holds unfinished trials (a storage this driver
+    wrote never does: it writes finished batches only)."""
     optuna = require_optuna()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     name = study_name or s.study_name
@@ -446,34 +474,45 @@ def open_study(tc: TuneConfig, s: Setup, storage: str, *, resume: bool, study_na
     pruner = _pruner(optuna, tc)
     if resume:
         try:
-            study = optuna.load_study(study_name=name, storage=rdb, pruner=pruner)
+            stored = optuna.load_study(study_name=name, storage=rdb, pruner=pruner)
         except KeyError:
             raise ConfigError(f"--resume: no study {name!r} in {storage}") from None
-        stored = study.user_attrs.get("declaration", {})
-        diff = sorted(k for k in decl if stored.get(k) != decl[k])
+        declared = stored.user_attrs.get("declaration", {})
+        diff = sorted(k for k in decl if declared.get(k) != decl[k])
         if diff:
             raise ConfigError(
                 f"--resume: study {name!r} in {storage} was declared otherwise ({', '.join(diff)}"
-                f" differ, e.g. {diff[0]} = {stored.get(diff[0])!r}, now {decl[diff[0]]!r})"
+                f" differ, e.g. {diff[0]} = {declared.get(diff[0])!r}, now {decl[diff[0]]!r})"
             )
-        return study
-    try:
-        study = optuna.create_study(
-            study_name=name, storage=rdb, direction="minimize", pruner=pruner
-        )
-    except optuna.exceptions.DuplicatedStudyError:
+    else:
+        try:
+            stored = optuna.create_study(
+                study_name=name, storage=rdb, direction="minimize", pruner=pruner
+            )
+        except optuna.exceptions.DuplicatedStudyError:
+            raise ConfigError(
+                f"study {name!r} exists in {storage}; pass --resume to continue it, or choose "
+                "another --storage or --study-name"
+            ) from None
+        stored.set_user_attr("declaration", decl)
+    trials = stored.get_trials()
+    unfinished = [t.number for t in trials if not t.state.is_finished()]
+    if unfinished:
         raise ConfigError(
-            f"study {name!r} exists in {storage}; pass --resume to continue it, or choose "
-            "another --storage or --study-name"
-        ) from None
+            f"--resume: study {name!r} in {storage} holds unfinished trials {unfinished} (an "
+            "older puma-ismc wrote them); start a new study with another --storage or "
+            "--study-name"
+        )
+    study = optuna.create_study(study_name=name, direction="minimize", pruner=pruner)
     study.set_user_attr("declaration", decl)
-    if tc.study.start_at_paper:
+    study.add_trials(trials)
+    if tc.study.start_at_paper and not trials:
         paper = {k: float(s.defaults[k]) for k in s.space_params if k in s.defaults}
         if len(paper) == len(s.space_params) and all(
             lo <= paper[k] <= hi for k, (lo, hi, _) in s.space_params.items()
         ):
             study.enqueue_trial(paper, user_attrs={"paper": True})
-    return study
+    return TuningStudy(study, stored)
 
 
 def distributions(optuna, s: Setup) -> dict:
@@ -486,32 +525,29 @@ def distributions(optuna, s: Setup) -> dict:
 def run_study(
     tc: TuneConfig,
     s: Setup,
-    study,
+    ts: TuningStudy,
     evaluate: Evaluator,
     on_batch: Callable[[Any], None] | None = None,
-) -> Any:
-    """Run the study until it holds ``tc.study.trials`` finished trials: stale RUNNING trials
-    (of a killed run) first, with their stored parameters, then batches of new ones."""
+) -> TuningStudy:
+    """Run the study until it holds ``tc.study.trials`` finished trials, a batch at a time:
+    ask, run, report, prune and tell in memory, then write the batch to the storage.
+    ``on_batch(study)`` (the in-memory study) after each batch is stored."""
     optuna = require_optuna()
-    from optuna.trial import TrialState
 
     dists = distributions(optuna, s)
+    study = ts.study
     while True:
-        trials = study.get_trials(deepcopy=False)
-        stale = [t for t in trials if t.state == TrialState.RUNNING]
-        if stale:
-            batch = [optuna.trial.Trial(study, t._trial_id) for t in stale]
-        else:
-            done = [t for t in trials if t.state.is_finished()]
-            if len(done) >= tc.study.trials:
-                return study
-            k = min(tc.study.batch, tc.study.trials - len(done))
-            study.sampler = _sampler(optuna, tc, len(trials))
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                batch = [study.ask(dists) for _ in range(k)]
+        trials = study.get_trials(deepcopy=False)  # all finished: batches end told
+        if len(trials) >= tc.study.trials:
+            return ts
+        k = min(tc.study.batch, tc.study.trials - len(trials))
+        study.sampler = _sampler(optuna, tc, len(trials))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            batch = [study.ask(dists) for _ in range(k)]
         _run_batch(study, s, batch, evaluate, constrain=tc.study.sampler == "tpe",
                    staged=tc.study.staged)  # fmt: skip
+        ts.save(batch[0].number)
         if on_batch is not None:
             on_batch(study)
 
