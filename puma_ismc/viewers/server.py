@@ -259,6 +259,8 @@ def serve_forever(rs: ReplayScene, *, port: int | None = None) -> None:
         print(f"arms of {rs.name!r}:\n{legend_text(legend(rs))}", flush=True)
         print(f"Meshcat replay of {rs.name!r}: {server.web_url}  (Ctrl-C to stop)", flush=True)
         wait_for_interrupt()
+    except KeyboardInterrupt:  # Ctrl-C as soon as the URL was out, before the wait began
+        pass
     finally:
         handlers = {}
         with contextlib.suppress(ValueError):  # not the main thread
