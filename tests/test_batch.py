@@ -59,60 +59,6 @@ def test_batch_equals_single_episode_runner_bit_for_bit():
             np.testing.assert_array_equal(b.arrays[k], s.arrays[k], err_msg=f"{cfg.name}: {k}")
 
 
-class _OneByOne:
-    """A user's controller without ``batchable``: (3,) arrays only, PD on the joint error."""
-
-    def reset(self, shape):
-        pass
-
-    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
-        return -400.0 * (q - ref_pos) - 40.0 * (qd - ref_vel)
-
-
-def test_controllers_of_one_loop_share_it_and_keep_their_bits_and_signals(monkeypatch):
-    """Episodes of different controllers (with signals and without, vectorised and one by one,
-    with a loop-side non-ideality and without) run in one loop, each controller on its own
-    rows, and give the single runner's arrays, signals and batch mode."""
-    from puma_ismc.episode import runner
-    from puma_ismc.nonidealities.config import NonidealConfig
-
-    loops = []
-    real = runner.run_loop
-
-    def counted(*a, **k):
-        loops.append(a[0].state.shape[0])
-        return real(*a, **k)
-
-    monkeypatch.setattr(runner, "run_loop", counted)
-    base = EpisodeConfig(duration=0.4, load=LoadConfig(time=0.2))
-    delay = NonidealConfig.from_data({"delay": {"enabled": True}}, "nonideal.")
-    kinds = [
-        ("ismc/sat", None),
-        ("pd_gravity", None),
-        ("ismc/sat", delay),
-        (f"{__name__}:_OneByOne", None),
-        ("super_twisting", None),
-        ("pd_gravity", delay),
-    ]
-    cfgs = [dataclasses.replace(base, name=f"e{i}", seed=i, controller=ControllerConfig(name),
-                                nonideal=ni or base.nonideal)
-            for i, (name, ni) in enumerate(kinds * 2)]  # fmt: skip
-    with pytest.warns(runner.BatchModeWarning):
-        batched = run_batch(cfgs, nthread=1)
-    assert loops == [len(cfgs)]  # one loop for all six batch groups
-    assert any(b.signals for b in batched) and not all(b.signals for b in batched)
-    for cfg, b in zip(cfgs, batched, strict=True):
-        s = run_episode(cfg)
-        assert b.name == s.name and b.status == s.status == "ok"
-        for k in ARRAYS:
-            np.testing.assert_array_equal(b.arrays[k], s.arrays[k], err_msg=f"{cfg.name}: {k}")
-        assert b.signals.keys() == s.signals.keys()
-        for k in s.signals:
-            np.testing.assert_array_equal(b.signals[k], s.signals[k], err_msg=f"{cfg.name}: {k}")
-        mode = "per-episode" if "_OneByOne" in cfg.controller.name else "vectorised"
-        assert b.meta["batch_mode"] == mode
-
-
 @pytest.mark.parametrize("load", [1e5, 1e9])  # 1e9: MuJoCo flags the state as bad (NaN)
 def test_diverging_episode_stops_alone_with_status(load):
     ok = EpisodeConfig(duration=1.0, seed=1)

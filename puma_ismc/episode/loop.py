@@ -55,12 +55,11 @@ class LoopResult:
 
 
 def _signal_buffers(sig: dict, B: int, n: int, batched: bool) -> dict[str, np.ndarray]:
-    """(n, B, ...) zeros per signal: time-major, so that each step writes one block. In a
-    batch a signal has its own rows (B of them, or its part's in a lane of several groups)."""
+    """(n, B, ...) zeros per signal: time-major, so that each step writes one block."""
     out = {}
     for name, value in sig.items():
-        shape = np.shape(value) if batched else (B, *np.shape(value))
-        out[str(name)] = np.zeros((n, *shape))
+        shape = np.shape(value)[1:] if batched else np.shape(value)
+        out[str(name)] = np.zeros((n, B, *shape))
     return out
 
 

@@ -75,42 +75,6 @@ class PerEpisode:
         return {k: np.stack([np.asarray(s[k]) for s in each]) for k in each[0]}
 
 
-#: Joins a part's index and a signal's name in :class:`Composite`'s ``signals()``.
-PART_SEP = "\x1f"
-
-
-class Composite:
-    """The controllers of a lane's batch groups, each on its own contiguous rows, called as one
-    controller on the lane's (B, 3) arrays: each computes its rows as it would alone (the same
-    elementwise code on a slice), so that one loop and one ``Batch`` step serve every group.
-    ``signals()`` keys are ``f"{part}{PART_SEP}{name}"``."""
-
-    def __init__(self, parts: list[tuple[slice, Any]]):
-        self.parts = parts
-        self.controllers = [c for _, c in parts]
-        self._sig = [(j, c.signals) for j, (_, c) in enumerate(parts)
-                     if callable(getattr(c, "signals", None))]  # fmt: skip
-        if self._sig:
-            self.signals = self._signals
-
-    def reset(self, shape: tuple[int, ...]) -> None:
-        for sl, c in self.parts:
-            c.reset((sl.stop - sl.start, *shape[1:]))
-
-    def __call__(self, t, q, qd, ref_pos, ref_vel, ref_acc):
-        return np.concatenate([c(t, q[s], qd[s], ref_pos[s], ref_vel[s], ref_acc[s])
-                               for s, c in self.parts])  # fmt: skip
-
-    def _signals(self) -> dict[str, np.ndarray]:
-        return {f"{j}{PART_SEP}{k}": v for j, get in self._sig for k, v in get().items()}
-
-
-def loop_key(cfg: EpisodeConfig) -> tuple:
-    """Episodes with equal keys can share a loop (one ``Batch``, one lane), whatever their
-    controllers: the same space, physics settings, duration and divergence bound."""
-    return (cfg.space, cfg.physics, cfg.duration, cfg.max_qd)
-
-
 def group_key(cfg: EpisodeConfig, spec: ControllerSpec, params: dict) -> tuple:
     """Episodes with equal keys can share a batch: the same controller class and non-gain
     parameters (α, switching, …; every parameter of a user's controller), space and physics,
@@ -164,11 +128,8 @@ def _run_group(
     nthread: int = 0,
     controller: Any = None,
     on_step: Callable[[int], None] | None = None,
-    parts: list[slice] | None = None,
 ) -> list[Recording]:
-    """Run one loop of ``cfgs`` (one episode, or a batch whose ``parts``, contiguous slices of
-    equal :func:`group_key`, each get one controller; None: one part of all)."""
-    B, p0 = len(cfgs), plans[0]
+    B, spec, p0 = len(cfgs), plans[0].controller, plans[0]
     if engine == "closed_form":
         stepper = ClosedFormStepper(models[0], plans, cfgs[0].physics.timestep, batched)
     elif batched:
@@ -186,20 +147,14 @@ def _run_group(
         if p0.applied is not None:  # a non-ideality's constant force (friction's asymmetry)
             neg_load = {k: v + p0.applied for k, v in neg_load.items()}
     else:
-        parts = parts or [slice(0, B)]
-        ctrls, modes = [], []
-        for sl in parts:
-            ps, sp = plans[sl], plans[sl.start].controller
-            if sp.batchable:
-                gains = {g: np.array([[p.params[g]] for p in ps]) for g in sp.gain_names()}
-                ctrls.append(make_controller(cfgs[sl.start], ps[0], gains))
-                modes.append("vectorised")
-            else:
-                ctrls.append(PerEpisode([make_controller(c, p)
-                                         for c, p in zip(cfgs[sl], ps, strict=True)]))  # fmt: skip
-                modes.append("per-episode")
-        for sl, c in zip(parts, ctrls, strict=True):
-            c.reset((sl.stop - sl.start, 3))
+        if spec.batchable:
+            gains = {g: np.array([[p.params[g]] for p in plans]) for g in spec.gain_names()}
+            ctrl = make_controller(cfgs[0], p0, gains)
+            meta["batch_mode"] = "vectorised"
+        else:
+            ctrl = PerEpisode([make_controller(c, p) for c, p in zip(cfgs, plans, strict=True)])
+            meta["batch_mode"] = "per-episode"
+        ctrl.reset((B, 3))
 
         def stack(get: Callable[[Plan], np.ndarray]) -> np.ndarray:
             """(n, B, ...) from each plan's (n, ...) array."""
@@ -221,19 +176,14 @@ def _run_group(
             off = np.stack([p.applied if p.applied is not None else np.zeros(p.load.shape[1])
                             for p in plans])  # fmt: skip
             neg_load = {k: v + off for k, v in neg_load.items()}
-    if not batched:
-        parts, modes = [slice(0, 1)], [None]
-        ctrls = [ctrl]
-    effected: list[Any] = [None] * len(parts)  # each part's measurement/command-side effects
-    for j, sl in enumerate(parts):
-        if any(c.nonideal.any_on for c in cfgs[sl]):
-            ectx = EffectContext(cfgs[0].physics.control_period, pm.TORQUE_LIMITS_ARM.copy(),
-                                 stepper.qpos[sl] if batched else stepper.qpos)  # fmt: skip
-            effected[j] = nonideal.wrap(ctrls[j], cfgs[sl], ectx, p0.n, batched)
-            if effected[j] is not None:
-                effected[j].reset((sl.stop - sl.start, 3) if batched else (3,))
-                ctrls[j] = effected[j]
-    ctrl = ctrls[0] if len(ctrls) == 1 else Composite(list(zip(parts, ctrls, strict=True)))
+    effected = None
+    if any(c.nonideal.any_on for c in cfgs):  # measurement/command-side effects wrap the call
+        ectx = EffectContext(cfgs[0].physics.control_period, pm.TORQUE_LIMITS_ARM.copy(),
+                             stepper.qpos)  # fmt: skip
+        effected = nonideal.wrap(ctrl, cfgs, ectx, p0.n, batched)
+        if effected is not None:
+            effected.reset((B, 3) if batched else (3,))
+            ctrl = effected
     if callable(getattr(on_step, "bind", None)):  # e.g. the live stream: reads the stepper
         on_step.bind(stepper=stepper, controller=ctrl, plan=p0, model=models[0], config=cfgs[0])
     res = run_loop(
@@ -241,21 +191,15 @@ def _run_group(
         cfgs[0].max_qd, state_slices(models[0])["ctrl"], on_step,
     )  # fmt: skip
     recs = []
-    for j, sl in enumerate(parts):
-        seen = effected[j].seen() if effected[j] is not None else None
-        prefix = f"{j}{PART_SEP}" if len(parts) > 1 else None
-        sigs = res.signals if prefix is None else {
-            k[len(prefix):]: v for k, v in res.signals.items() if k.startswith(prefix)}  # fmt: skip
-        part_meta = meta if modes[j] is None else {**meta, "batch_mode": modes[j]}
-        for i in range(sl.start, sl.stop):
-            cfg, plan, li = cfgs[i], plans[i], i - sl.start
-            k = int(res.k_end[i])
-            sig = {name: buf[li, :k] for name, buf in sigs.items()}
-            rows = None if seen is None else tuple(a[li, :k] for a in seen)
-            recs.append(
-                finish(cfg, plan, models[i], stepper.state[i, :k], stepper.tau[i, :k], sig,
-                       res.status[i], res.messages[i], part_meta, seen=rows)
-            )  # fmt: skip
+    seen = effected.seen() if effected is not None else None
+    for i, (cfg, plan) in enumerate(zip(cfgs, plans, strict=True)):
+        k = int(res.k_end[i])
+        sig = {name: buf[i, :k] for name, buf in res.signals.items()}
+        rows = None if seen is None else tuple(a[i, :k] for a in seen)
+        recs.append(
+            finish(cfg, plan, models[i], stepper.state[i, :k], stepper.tau[i, :k], sig,
+                   res.status[i], res.messages[i], meta, seen=rows)
+        )  # fmt: skip
     if res.exc is not None:
         raise EpisodeAborted(recs) from res.exc
     return recs
@@ -277,46 +221,34 @@ LANES = 2
 LANE_MIN_EPISODES = 32
 
 
-def _parts(keys: Sequence[int]) -> list[slice]:
-    """The runs of equal keys in ``keys`` (sorted), as slices."""
-    cuts = [i for i in range(1, len(keys)) if keys[i] != keys[i - 1]]
-    edges = [0, *cuts, len(keys)]
-    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
-
-
 def _run_lanes(
     cfgs: list[EpisodeConfig],
     models: list[mujoco.MjModel],
     resolved: list[tuple[ControllerSpec, dict]],
-    keys: list[int],
     *,
     engine: Engine,
     nthread: int,
 ) -> list[Recording]:
-    """Plan and run episodes that share a loop (validated configs of one :func:`loop_key`, with
-    their resolved controller spec and parameters, sorted by their batch group's index in
-    ``keys``), split into up to :data:`LANES` lanes of :data:`LANE_MIN_EPISODES` or more run
-    side by side; in a lane each batch group's episodes get one controller
-    (:class:`Composite`). Each lane draws its episodes' noise itself, which numpy does without
-    the GIL. The closed form, numpy under the GIL, runs as one lane. The episodes' arrays do
-    not depend on how the episodes are split: each is computed elementwise. Each lane runs in a
-    copy of the caller's context (``np.errstate`` included)."""
-    for sl in _parts(keys):
-        spec = resolved[sl.start][0]
-        if not spec.batchable:
-            warnings.warn(
-                f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
-                f"{sl.stop - sl.start} episodes run one by one inside the batch",
-                BatchModeWarning,
-                stacklevel=3,
-            )
+    """Plan and run a batch group (validated configs, with their resolved controller spec and
+    parameters), split into up to :data:`LANES` lanes of :data:`LANE_MIN_EPISODES` or more run
+    side by side; each lane draws its episodes' noise itself, which numpy does without the GIL.
+    The closed form, numpy under the GIL, runs as one lane. The episodes' arrays do not depend
+    on how the group is split: each is computed elementwise. Each lane runs in a copy of the
+    caller's context (``np.errstate`` included)."""
+    spec = resolved[0][0]
+    if not spec.batchable:
+        warnings.warn(
+            f"controller {spec.name} handles (3,) arrays only (no `batchable = True`): its "
+            f"{len(cfgs)} episodes run one by one inside the batch",
+            BatchModeWarning,
+            stacklevel=3,
+        )
     threads = nthread if nthread > 0 else os.cpu_count() or 1
     fits = max(1, len(cfgs) // LANE_MIN_EPISODES)
     lanes = min(LANES, threads, fits) if engine == "mujoco" else 1
     if lanes == 1:
         plans = [plan_episode(c, resolved=r) for c, r in zip(cfgs, resolved, strict=True)]
-        return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread,
-                          parts=_parts(keys))  # fmt: skip
+        return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
     # every lanes-th episode: a group is often sorted by a magnitude that sets the cost of its
     # physics (friction, say), and the lanes should take as long as each other
     parts = [np.arange(i, len(cfgs), lanes) for i in range(lanes)]
@@ -336,7 +268,6 @@ def _run_lanes(
                 [plan_episode(cfgs[i], resolved=resolved[i]) for i in pick],
                 [models[i] for i in pick],
                 batched=True, engine=engine, nthread=nth, on_step=interrupt,
-                parts=_parts([keys[i] for i in pick]),
             )  # fmt: skip
         except EpisodeAborted:
             raise  # its steps are kept; the other lanes finish theirs
@@ -441,23 +372,19 @@ def run_batch(
     """
     cfgs = list(cfgs)
     _check_engine(engine, cfgs)
-    loops: dict[tuple, list[int]] = {}  # episodes that share a loop, whatever the controller
-    groups: dict[tuple, int] = {}  # batch group (one controller instance) → its index
-    key: list[int] = []
+    groups: dict[tuple, list[int]] = {}
     resolved = []
     for i, c in enumerate(cfgs):
         resolved.append(validate(c))  # the controller resolved once: the lanes plan with it
-        key.append(groups.setdefault(group_key(c, *resolved[-1]), len(groups)))
-        loops.setdefault(loop_key(c), []).append(i)
+        groups.setdefault(group_key(c, *resolved[-1]), []).append(i)
     out: list[Recording | None] = [None] * len(cfgs)
     done = 0
-    for idx in loops.values():
-        idx = sorted(idx, key=lambda i: key[i])  # each batch group's episodes together
+    for idx in groups.values():
         sub = [cfgs[i] for i in idx]
         try:
             recs = _run_lanes(
-                sub, _plants(sub, None), [resolved[i] for i in idx], [key[i] for i in idx],
-                engine=engine, nthread=nthread,
+                sub, _plants(sub, None), [resolved[i] for i in idx], engine=engine,
+                nthread=nthread,
             )  # fmt: skip
         except EpisodeAborted as exc:
             kept = [r for r in out if r is not None] + exc.recordings
