@@ -226,6 +226,7 @@ def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
     replay = max(f.replays() for f in floors)
     spent = {"matrix": 0.0, "matrix_floor": 0.0}
     calls = [0]
+    per_batch = [(0.0, 0.0)] * len(floors)  # (study, floor) s of each batch, the last round
 
     def timed_batch(cfgs, tags):
         t0 = time.perf_counter()
@@ -240,7 +241,6 @@ def matrix_timings(duration: float, repeats: int, nthread: int) -> dict:
         return recs
 
     times: dict[str, list[float]] = {k: [] for k in spent}
-    per_batch = [(0.0, 0.0)] * len(floors)  # (study, floor) s of each batch, the last round
     for _ in range(repeats):
         spent.update(matrix=0.0, matrix_floor=0.0)
         calls[0] = 0

@@ -214,7 +214,7 @@ LANES = 2
 #: Fewest episodes a lane of a split group gets. A smaller group runs as one lane on all the
 #: threads: with few episodes a lane's physics between two steps is shorter than its Python,
 #: and two lanes then mostly wait for the GIL and for each other's wake-up. Measured on 2 cores
-#: (10 s joint-space episodes, µs per control step, one lane on 2 threads against two lanes):
+#: (5 s joint-space episodes, µs per control step, one lane on 2 threads against two lanes):
 #: PD+G on the realistic preset, 6 episodes 78 against 179, 16: 174 against 182, 32: 291
 #: against 312, 64: 575 against 578; the paper's ISMC, 32: 202 against 237, 64: 382 against
 #: 355 (``python -m experiments.benchmark``'s batch/floor is a group of 64).
@@ -287,16 +287,15 @@ def _run_lanes(
             stop.set()
             wait(futures)
             cause = exc
-    placed: list[Recording | None] = [None] * len(cfgs)  # back in the order of cfgs
+    recs: list[Recording] = [None] * len(cfgs)  # type: ignore[list-item]  # filled below
     for ix, f in zip(parts, futures, strict=True):
         try:
             got = f.result()
         except EpisodeAborted as exc:
-            got = exc.recordings
+            got = exc.recordings  # a lane's every episode, cut where it stopped
             cause = cause or exc.__cause__
-        for i, r in zip(ix.tolist(), got, strict=True):
-            placed[i] = r
-    recs = [r for r in placed if r is not None]
+        for i, r in zip(ix.tolist(), got, strict=True):  # back in the order of cfgs
+            recs[i] = r
     if cause is not None:  # even if every lane had finished: the caller asked to stop
         raise EpisodeAborted(recs) from cause
     return recs
