@@ -1,13 +1,15 @@
 """What an episode leaves behind: its recorded arrays, its controller's signals, its status.
 
 The loop records only the MuJoCo state that goes into each step, the applied torque and the
-controller's ``signals()``; :func:`finish` derives everything else (measurements, errors, task
-positions) from those and from the plan, vectorised, after the loop.
+controller's ``signals()``; :func:`finish` assembles the recording from those and from the plan,
+and :class:`RecordedArrays` derives everything else (measurements, errors, task positions),
+vectorised, the first time each is read.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,6 +66,81 @@ ARRAYS = (
     "state",  # MuJoCo state (STATE_SPEC) input of the step: time, q, q̇, warmstart, ctrl, load
 )  # fmt: skip
 
+#: The arrays :class:`RecordedArrays` derives on first read, by the group computed together.
+DERIVED = {
+    "q_meas": ("q_meas", "qd_meas"), "qd_meas": ("q_meas", "qd_meas"),
+    "x": ("x",),
+    "e": ("e", "ed"), "ed": ("e", "ed"),
+    "e_meas": ("e_meas", "ed_meas"), "ed_meas": ("e_meas", "ed_meas"),
+    "saturated": ("saturated",),
+}  # fmt: skip
+
+
+@dataclass
+class _Derivation:
+    """What :class:`RecordedArrays` needs to derive its arrays: the episode's config, its plan
+    (the noise and the reference) cut to the steps that ran, and the actuators' count."""
+
+    cfg: EpisodeConfig
+    plan: Plan
+    sl: slice
+    nu: int
+
+    def compute(self, name: str, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The group of ``name`` (:data:`DERIVED`), from the arrays ``a`` (it reads the ones it
+        needs through ``a``, so that each is computed once)."""
+        cfg, plan, sl = self.cfg, self.plan, self.sl
+        if name in ("q_meas", "qd_meas"):  # the true state plus the noise the controller saw
+            return {"q_meas": a["q"] + plan.noise_q[sl], "qd_meas": a["qd"] + plan.noise_qd[sl]}
+        if name == "x":  # eq. 25 at the true q
+            return {"x": pm.forward_kinematics(a["q"][:, :3])}
+        if name in ("e", "ed"):
+            x = a["x"] if cfg.space == "task" else None
+            e, ed = errors(cfg, a["q"][:, :3], a["qd"][:, :3], plan, sl, x)
+            return {"e": e, "ed": ed}
+        if name in ("e_meas", "ed_meas"):
+            e, ed = errors(cfg, a["q_meas"][:, :3], a["qd_meas"][:, :3], plan, sl)
+            return {"e_meas": e, "ed_meas": ed}
+        return {"saturated": np.abs(a["tau_cmd"]) > pm.TORQUE_LIMITS[: self.nu]}
+
+
+class RecordedArrays(Mapping[str, np.ndarray]):
+    """An episode's arrays by name, in the order of :data:`ARRAYS`: the loop's rows and the
+    plan's as they are, and the arrays derived from them (:data:`DERIVED`: the measurements,
+    the errors, the wrist centre, saturation) computed the first time one is read, then kept.
+    A study that reads a few arrays of many episodes (the tuning objective reads four) pays for
+    those only. Each is computed as :func:`finish` always did, so its bits do not depend on
+    when it is read. Pickled (to a Dask worker, say) as a plain dict of every array."""
+
+    def __init__(self, stored: dict[str, np.ndarray], derive: _Derivation):
+        self._arrays = stored
+        self._derive: _Derivation | None = derive
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self._arrays[name]
+        except KeyError:
+            if name not in DERIVED or self._derive is None:
+                raise
+        got = self._derive.compute(name, self)
+        self._arrays.update(got)
+        if all(k in self._arrays for k in DERIVED):
+            self._derive = None  # every array is here: the plan's noise can go
+        return got[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([k for k in ARRAYS if k in self._arrays or k in DERIVED])
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._arrays or name in DERIVED
+
+    def __reduce__(self):
+        return dict, (dict(self.items()),)
+
+
 #: Prefix of the controller's signals in a ``.npz`` (``signal.tau0``).
 SIGNAL_PREFIX = "signal."
 
@@ -71,7 +148,7 @@ SIGNAL_PREFIX = "signal."
 class ArraysByName:
     """Attribute access to ``self.arrays``: ``rec.q`` is ``rec.arrays["q"]``."""
 
-    arrays: dict[str, np.ndarray]
+    arrays: Mapping[str, np.ndarray]
 
     def __getattr__(self, key: str) -> np.ndarray:
         try:
@@ -96,7 +173,7 @@ class Recording(ArraysByName):
 
     name: str
     config: EpisodeConfig
-    arrays: dict[str, np.ndarray]
+    arrays: Mapping[str, np.ndarray]  #: a :class:`RecordedArrays` as :func:`finish` makes it
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     status: str = "ok"  #: "ok", "diverged", "error" or "interrupted"
     message: str = ""
@@ -179,38 +256,29 @@ def finish(
     ``state[k]`` is the STATE_SPEC input of step k (time, q, q̇, warmstart, ctrl,
     qfrc_applied), so q, q̇ and the commanded torque are read from it. ``seen``: (q_meas,
     qd_meas, tau_cmd) as recorded around the controller where non-idealities changed what it
-    saw or what reached the actuator (then the state's ctrl is the actuator's input).
+    saw or what reached the actuator (then the state's ctrl is the actuator's input). The
+    derived arrays are computed when first read (:class:`RecordedArrays`).
     """
     sl = slice(0, len(state))
     idx = state_slices(m)
     Q, QD, TAU_CMD = state[:, idx["qpos"]], state[:, idx["qvel"]], state[:, idx["ctrl"]]
-    if seen is None:
-        Qm, QDm = Q + plan.noise_q[sl], QD + plan.noise_qd[sl]
-    else:
-        Qm, QDm, TAU_CMD = seen
-    x = pm.forward_kinematics(Q[:, :3])
-    e, ed = errors(cfg, Q[:, :3], QD[:, :3], plan, sl, x)
-    e_meas, ed_meas = errors(cfg, Qm[:, :3], QDm[:, :3], plan, sl)
-    arrays = {
+    if seen is not None:
+        TAU_CMD = seen[2]
+    stored = {
         "t": plan.t[sl],
         "q": Q,
         "qd": QD,
-        "q_meas": Qm,
-        "qd_meas": QDm,
         "q_ref": plan.q_ref[sl],
         "qd_ref": plan.qd_ref[sl],
-        "e": e,
-        "ed": ed,
-        "e_meas": e_meas,
-        "ed_meas": ed_meas,
         "tau_cmd": TAU_CMD,
         "tau": tau,
         "load": plan.load[sl],
-        "x": x,
         "x_ref": plan.x_ref[sl],
-        "saturated": np.abs(TAU_CMD) > pm.TORQUE_LIMITS[: m.nu],
         "state": state,
     }
+    if seen is not None:
+        stored["q_meas"], stored["qd_meas"] = seen[0], seen[1]
+    arrays = RecordedArrays(stored, _Derivation(cfg, plan, sl, m.nu))
     spec = plan.controller
     # the recording keeps the controller's complete parameters once: in its config
     cfg = dataclasses.replace(
