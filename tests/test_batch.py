@@ -379,3 +379,42 @@ def test_closed_form_batch_equals_its_single_episodes_and_mujoco_within_the_mode
     mj = run_batch(quiet)
     for cf, m in zip(batch[:2], mj, strict=True):
         assert 0 < np.abs(cf.q - m.q).max() < 1e-3, cf.name  # two engines, one arm
+
+
+def _terms(rec):
+    """A measure of a recording: its name, thread, final error and commanded-torque sum."""
+    import threading
+
+    return rec.name, threading.current_thread().name, rec.e[-1].tolist(), float(rec.tau_cmd.sum())
+
+
+@pytest.mark.parametrize("nthread", [1, 2])
+def test_measure_gives_each_recordings_value_in_order_from_the_lane_that_ran_it(
+    small_lanes, nthread
+):
+    cfgs = [
+        dataclasses.replace(EpisodeConfig(duration=0.3), name=f"e{i}", seed=i,
+                            controller=ControllerConfig("pd_gravity", {"Kp": 400.0 + 20 * i}))
+        for i in range(5)
+    ]  # fmt: skip
+    want = [_terms(r) for r in run_batch(cfgs, nthread=nthread)]
+    got = run_batch(cfgs, nthread=nthread, measure=_terms)
+    assert [g[0] for g in got] == [c.name for c in cfgs]
+    assert [(g[2], g[3]) for g in got] == [(w[2], w[3]) for w in want]
+    threads = {g[1] for g in got}
+    if nthread == 2:  # measured in the two lanes, not after them in the caller's thread
+        assert len(threads) == 2 and all(t.startswith("puma-ismc-lane") for t in threads)
+
+
+def test_with_measure_an_aborted_batch_carries_only_recordings(small_lanes):
+    from puma_ismc.episode import EpisodeAborted, Recording
+
+    ctrl = ControllerConfig(f"{__name__}:_FailsInTheSmallerLane")
+    cfgs = [dataclasses.replace(EpisodeConfig(duration=0.3), name=f"e{i}", seed=i, controller=ctrl)
+            for i in range(5)]  # fmt: skip
+    with pytest.raises(EpisodeAborted) as exc:
+        run_batch(cfgs, nthread=2, measure=_terms)
+    recs = exc.value.recordings
+    # the lane of three finished and measured its episodes; the lane of two stopped
+    assert all(isinstance(r, Recording) for r in recs)
+    assert [r.name for r in recs] == ["e1", "e3"] and {r.status for r in recs} == {"error"}

@@ -28,6 +28,7 @@ from __future__ import annotations
 import copy
 import csv
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -326,15 +327,10 @@ def episode_terms(rec: Recording, oc: ObjectiveConfig) -> dict[str, float]:
 
 def evaluate_chunk(cfgs: list[EpisodeConfig], oc: ObjectiveConfig) -> list[dict[str, float]]:
     """Run episodes as one batch and return their objective terms (a Dask task): each
-    recording is measured and dropped where it ran."""
+    recording is measured and dropped in the lane that ran it, as soon as the lane ends."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a user's per-episode controller says so once
-        recs = run_batch(cfgs, nthread=0)
-    recs.reverse()
-    out = []
-    while recs:
-        out.append(episode_terms(recs.pop(), oc))
-    return out
+        return run_batch(cfgs, nthread=0, measure=functools.partial(episode_terms, oc=oc))
 
 
 def summarize(terms: list[dict[str, float]]) -> dict[str, Any]:

@@ -228,10 +228,13 @@ def _run_lanes(
     *,
     engine: Engine,
     nthread: int,
-) -> list[Recording]:
+    measure: Callable[[Recording], Any] | None = None,
+) -> list[Any]:
     """Plan and run a batch group (validated configs, with their resolved controller spec and
     parameters), split into up to :data:`LANES` lanes of :data:`LANE_MIN_EPISODES` or more run
-    side by side; each lane draws its episodes' noise itself, which numpy does without the GIL.
+    side by side; each lane draws its episodes' noise itself, which numpy does without the GIL,
+    and applies ``measure`` (if given) to its recordings as soon as its loop ends, while the
+    other lanes may still step.
     The closed form, numpy under the GIL, runs as one lane. The episodes' arrays do not depend
     on how the group is split: each is computed elementwise. Each lane runs in a copy of the
     caller's context (``np.errstate`` included)."""
@@ -248,7 +251,8 @@ def _run_lanes(
     lanes = min(LANES, threads, fits) if engine == "mujoco" else 1
     if lanes == 1:
         plans = [plan_episode(c, resolved=r) for c, r in zip(cfgs, resolved, strict=True)]
-        return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
+        recs = _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
+        return recs if measure is None else _measured(recs, measure)
     # every lanes-th episode: a group is often sorted by a magnitude that sets the cost of its
     # physics (friction, say), and the lanes should take as long as each other
     parts = [np.arange(i, len(cfgs), lanes) for i in range(lanes)]
@@ -260,15 +264,16 @@ def _run_lanes(
         if stop.is_set():
             raise KeyboardInterrupt
 
-    def lane(ix: np.ndarray, nth: int) -> list[Recording]:
+    def lane(ix: np.ndarray, nth: int) -> list[Any]:
         pick = ix.tolist()
         try:
-            return _run_group(
+            recs = _run_group(
                 [cfgs[i] for i in pick],
                 [plan_episode(cfgs[i], resolved=resolved[i]) for i in pick],
                 [models[i] for i in pick],
                 batched=True, engine=engine, nthread=nth, on_step=interrupt,
             )  # fmt: skip
+            return recs if measure is None else _measured(recs, measure)
         except EpisodeAborted:
             raise  # its steps are kept; the other lanes finish theirs
         except BaseException:
@@ -297,8 +302,18 @@ def _run_lanes(
         for i, r in zip(ix.tolist(), got, strict=True):  # back in the order of cfgs
             recs[i] = r
     if cause is not None:  # even if every lane had finished: the caller asked to stop
-        raise EpisodeAborted(recs) from cause
+        # (a lane that finished has measured its recordings: the others' are carried)
+        raise EpisodeAborted([r for r in recs if isinstance(r, Recording)]) from cause
     return recs
+
+
+def _measured(recs: list[Recording], measure: Callable[[Recording], Any]) -> list[Any]:
+    """``measure`` of each recording, in order; each recording is dropped once measured."""
+    recs.reverse()
+    out = []
+    while recs:
+        out.append(measure(recs.pop()))
+    return out
 
 
 def _check_engine(engine: str, cfgs: Sequence[EpisodeConfig]) -> None:
@@ -358,11 +373,16 @@ def run_batch(
     nthread: int = 0,
     engine: Engine = "mujoco",
     progress: Callable[[int], None] | None = None,
-) -> list[Recording]:
+    measure: Callable[[Recording], Any] | None = None,
+) -> list[Any]:
     """Run every episode of ``cfgs``; returns their recordings in the same order.
 
     ``nthread``: threads in all (0: all cores), shared by the :data:`LANES` lanes that run each
-    group side by side. ``progress(n_done)`` is called as groups finish. Every config is
+    group side by side. ``progress(n_done)`` is called as groups finish. ``measure``
+    (optional): a function of a recording whose value is returned instead of the recording;
+    each lane measures its episodes as soon as its loop ends, side by side with the lanes still
+    stepping, and drops them (a study that keeps a few numbers an episode needs no more); an
+    :class:`EpisodeAborted` then carries the recordings that were not measured. Every config is
     validated before any simulation. If a group raises (or Ctrl-C), :class:`EpisodeAborted`
     carries the recordings of the finished groups and the steps that completed in the running
     one: a lane whose controller raises while stepping stops there and the other lane finishes
@@ -376,21 +396,22 @@ def run_batch(
     for i, c in enumerate(cfgs):
         resolved.append(validate(c))  # the controller resolved once: the lanes plan with it
         groups.setdefault(group_key(c, *resolved[-1]), []).append(i)
-    out: list[Recording | None] = [None] * len(cfgs)
+    out: list[Any] = [None] * len(cfgs)
     done = 0
     for idx in groups.values():
         sub = [cfgs[i] for i in idx]
         try:
             recs = _run_lanes(
                 sub, _plants(sub, None), [resolved[i] for i in idx], engine=engine,
-                nthread=nthread,
+                nthread=nthread, measure=measure,
             )  # fmt: skip
         except EpisodeAborted as exc:
-            kept = [r for r in out if r is not None] + exc.recordings
+            done_recs = [r for r in out if r is not None] if measure is None else []
+            kept = done_recs + exc.recordings
             raise EpisodeAborted(kept) from exc.__cause__
         for i, r in zip(idx, recs, strict=True):
             out[i] = r
         done += len(idx)
         if progress is not None:
             progress(done)
-    return out  # type: ignore[return-value]
+    return out
