@@ -351,4 +351,26 @@ def test_one_run_batch_a_batch_prunes_as_the_staged_study_and_gives_its_trials(
     assert states == "CCCCPPPPC"  # seed 3: the pruner stops some trials of batches 2 and 3
     # staged: a batch's second condition runs only for its trials that were not pruned
     assert groups == [[3], [3], [3], [1], [3], [1]]
-    assert all(t[5]["stages_run"] == (1 if t[1] == "PRUNED" else 2) for t in together)
+    assert all(t[5][tuning.RESULT_ATTR]["stages_run"] == (1 if t[1] == "PRUNED" else 2)
+               for t in together)  # fmt: skip
+
+
+def test_trial_rows_read_a_trials_result_stored_as_one_attribute_or_one_each():
+    import optuna
+    from optuna.distributions import FloatDistribution
+
+    result = {"constraints": [-5.0, 0.0, 0.0], "feasible": True, "error": 0.25,
+              "chattering_Nm": 1.5, "overshoot_pct": 0.1, "saturated_pct": 0.0, "diverged": 0,
+              "stages_run": 2}  # fmt: skip
+    dist = {"Kp": FloatDistribution(50.0, 5000.0, log=True)}
+    st = optuna.create_study()
+    for attrs in ({tuning.RESULT_ATTR: result}, result):  # as written now, and as before
+        st.add_trial(optuna.trial.create_trial(params={"Kp": 700.0}, distributions=dist,
+                                               value=3.0, user_attrs=attrs))  # fmt: skip
+    rows = tuning.trial_rows(st)
+    for r in rows:
+        assert {k: r[k] for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
+                                  "saturated_pct", "diverged")} == {
+            k: result[k] for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
+                                   "saturated_pct", "diverged")}  # fmt: skip
+        assert r["param.Kp"] == 700.0 and r["value"] == 3.0 and not r["paper"]

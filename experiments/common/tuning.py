@@ -62,6 +62,12 @@ TUNE_CONFIG = CONFIG_DIR / "tune.toml"
 SPACE_CONFIGS = {"joint": CONFIG_DIR / "joint_space.toml", "task": CONFIG_DIR / "task_space.toml"}
 #: The constraints of a trial, each feasible at ≤ 0 (:func:`summarize`).
 CONSTRAINTS = ("overshoot_pct_over_threshold", "saturated_pct", "diverged_episodes")
+#: The user attribute that holds a trial's result: its objective's terms (mean error,
+#: chattering, worst overshoot and saturation, diverged episodes), its constraints, whether it
+#: is feasible, and how many conditions (stages) it ran before the pruner stopped it.
+RESULT_ATTR = "result"
+RESULT_KEYS = ("constraints", "feasible", "error", "chattering_Nm", "overshoot_pct",
+               "saturated_pct", "diverged", "stages_run")  # fmt: skip
 #: Variant name of a tuned controller in the configs a study writes (``tuned_<slug>``).
 TUNED_PREFIX = "tuned_"
 
@@ -601,9 +607,9 @@ def _run_batch(
         live = nxt
     for tr in batch:
         res = {**summarize(terms[tr.number]), "stages_run": ran[tr.number]}
-        for key in ("constraints", "feasible", "error", "chattering_Nm", "overshoot_pct",
-                    "saturated_pct", "diverged", "stages_run"):  # fmt: skip
-            tr.set_user_attr(key, json_safe(res[key]))
+        # one user attribute, RESULT_ATTR, rather than one each: every attribute is a row and
+        # two queries of the storage, and the trial's write is most of a batch's storing
+        tr.set_user_attr(RESULT_ATTR, json_safe({k: res[k] for k in RESULT_KEYS}))
         for key, c in zip(CONSTRAINTS, res["constraints"], strict=True):
             if constrain:  # TPE models feasibility; CMA-ES sees the penalties in J only
                 tr.set_constraint(key, float(c))
@@ -622,16 +628,15 @@ def trial_rows(study) -> list[dict]:
     for t in study.get_trials(deepcopy=False):
         if not t.state.is_finished():
             continue
+        got = t.user_attrs.get(RESULT_ATTR) or t.user_attrs  # (or one attribute each)
         value = t.value if t.value is not None else (
             t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else None
         )  # fmt: skip
         rows.append({
             "trial": t.number, "state": t.state.name.lower(), "value": value,
-            "feasible": t.user_attrs.get("feasible"), "error": t.user_attrs.get("error"),
-            "chattering_Nm": t.user_attrs.get("chattering_Nm"),
-            "overshoot_pct": t.user_attrs.get("overshoot_pct"),
-            "saturated_pct": t.user_attrs.get("saturated_pct"),
-            "diverged": t.user_attrs.get("diverged"), "paper": bool(t.user_attrs.get("paper")),
+            **{k: got.get(k) for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
+                                       "saturated_pct", "diverged")},
+            "paper": bool(t.user_attrs.get("paper")),
             **{f"param.{k}": v for k, v in t.params.items()},
         })  # fmt: skip
     return rows
