@@ -148,6 +148,13 @@ class Overrides:
         return list(self.items)
 
 
+#: Most episodes in one ``run_batch`` call. Each controller's episodes share a batch when they fit
+#: (:func:`pack`): the default study's friction sweep has 18 PD+G episodes and 90 of each ISMC,
+#: so 128 gives two batches whose ISMC groups run as two lanes each. A batch's recordings are
+#: held until it returns: about 4 MB an episode of 10 s, 0.5 GB for 128.
+BATCH_SIZE = 128
+
+
 @dataclass(frozen=True)
 class MatrixConfig:
     """The study (``experiments/configs/robustness_matrix.toml``; each key documented there)."""
@@ -166,7 +173,7 @@ class MatrixConfig:
     preset: str = "realistic"
     effects: EffectNames = field(default_factory=EffectNames)
     max_magnitudes: int = field(default=0, metadata={"min": 0})
-    batch_size: int = field(default=64, metadata={"min": 1})
+    batch_size: int = field(default=BATCH_SIZE, metadata={"min": 1})
     magnitudes: Magnitudes = field(default_factory=Magnitudes)
     overrides: Overrides = field(default_factory=Overrides)
 
@@ -299,9 +306,35 @@ def _subject(ep) -> bool:
     return controller_spec(ep)[0].role == "subject"
 
 
+def pack(units: Sequence[tuple], key: Callable[[tuple], Any], batch_size: int) -> list[list]:
+    """Consecutive ``units`` (each ``(..., runs)``, sorted by ``key``, the controller) cut into
+    batches of at most ``batch_size`` runs, where a controller's units start a new batch unless
+    all of them fit in the one open: a controller split over two batches runs as two smaller
+    loops, and one of fewer than ``2 × LANE_MIN_EPISODES`` episodes runs as one lane whose
+    Python the other core waits for (:mod:`puma_ismc.episode.runner`). A unit is never cut."""
+    left: dict[Any, int] = {}  # runs of each controller not yet placed
+    for u in units:
+        left[key(u)] = left.get(key(u), 0) + len(u[-1])
+    out: list[list] = []
+    batch: list = []
+    size = 0
+    for u in units:
+        k, n = key(u), len(u[-1])
+        starts = not batch or key(batch[-1]) != k
+        if batch and (size + n > batch_size or (starts and size + left[k] > batch_size)):
+            out.append(batch)
+            batch, size = [], 0
+        batch.append(u)
+        size += n
+        left[k] -= n
+    if batch:
+        out.append(batch)
+    return out
+
+
 def simulate_group(
     configs: Sequence[ExperimentConfig],
-    batch_size: int = 64,
+    batch_size: int = BATCH_SIZE,
     progress: Callable[[int, int], None] | None = None,
     run_batch: Callable[..., list] | None = None,
 ) -> list:
@@ -310,8 +343,9 @@ def simulate_group(
     group, 24 then up to ``robustness_draws`` while undecided, the K2 and α sweeps, the
     model-free probe; no noise-off twins or long runs, which make no claim), with the episodes
     of every config run together: each controller's seeds and draws over the conditions in
-    ``run_batch`` calls of up to ``batch_size`` episodes (an episode's seeds stay together), so
-    that the magnitudes of one effect share batches. Each recording is measured as its batch
+    ``run_batch`` calls of up to ``batch_size`` episodes (an episode's seeds stay together, and a
+    controller's episodes where they fit: :func:`pack`), so that the magnitudes of one effect
+    share batches. Each recording is measured as its batch
     returns and dropped, but the first seed's. Returns one ``SimulationResult`` per config;
     ``progress(done, total)`` after each batch (episodes of the first stage and the second).
     ``run_batch(configs, tags)`` runs each batch (default
@@ -351,13 +385,8 @@ def simulate_group(
         nonlocal done
         units = sorted(units, key=lambda u: (order[ctrl_key(u)], u[0]))
         total = done + sum(len(u[3]) for u in units)
-        batch: list[tuple] = []
-        for i, u in enumerate(units):
-            batch.append(u)
+        for batch in pack(units, ctrl_key, batch_size):
             size = sum(len(b[3]) for b in batch)
-            nxt = units[i + 1] if i + 1 < len(units) else None
-            if nxt is not None and size + len(nxt[3]) <= batch_size:
-                continue
             # names need only be unique within a batch: the conditions' share them
             cfgs = [dataclasses.replace(r.config, name=f"{r.config.name}~c{b[0]}")
                     for b in batch for r in b[3]]  # fmt: skip
@@ -370,7 +399,6 @@ def simulate_group(
                 else:
                     out[k].robustness[t.config.name].append(sim_._draw_values(mine[0], t.tag.start))
             done += size
-            batch = []
             if progress is not None:
                 progress(done, total)
 
@@ -402,7 +430,7 @@ def simulate_group(
     return out
 
 
-def run_group(configs: Sequence[ExperimentConfig], batch_size: int = 64) -> list[dict]:
+def run_group(configs: Sequence[ExperimentConfig], batch_size: int = BATCH_SIZE) -> list[dict]:
     """Every claim of a group of conditions (a Dask task): :func:`simulate_group`, then each
     condition's claim rows (:func:`experiments.common.simulation.claim_rows`, the experiments'
     own) as JSON data, with the runs it took; the group's wall time (s) is shared out over its
@@ -489,7 +517,7 @@ def run_all(
     todo: Sequence[Condition],
     scheduler: str,
     on_done: Callable[[Condition, dict], None],
-    batch_size: int = 64,
+    batch_size: int = BATCH_SIZE,
 ) -> None:
     """Run each group of conditions (:func:`groups`) here, one after another (on ``run_batch``
     over every core), or one Dask task a group on ``scheduler``; ``on_done(condition,

@@ -152,6 +152,28 @@ def test_the_report_parses_and_names_where_claims_break(short_study):
     assert all((short_study / p).stat().st_size > 1000 for p in images)
 
 
+def test_pack_keeps_a_controllers_units_together_where_they_fit():
+    # units (controller, runs), sorted by controller: 3 PD+G units of 6 runs, 15 ISMC sat
+    # units of 6, 5 ISMC sign units of 6 and 10 of 1 draw
+    units = ([("pd", [0] * 6)] * 3 + [("sat", [0] * 6)] * 15 + [("sign", [0] * 6)] * 5
+             + [("sign", [0])] * 10)  # fmt: skip
+    key = lambda u: u[0]  # noqa: E731
+    # 128: PD+G (18) and sat (90) share one; sign (40) does not fit in the 20 left: the next
+    got = rm.pack(units, key, 128)
+    assert [[u[0] for u in b] for b in got] == [["pd"] * 3 + ["sat"] * 15, ["sign"] * 15]
+    assert [sum(len(u[1]) for u in b) for b in got] == [108, 40]
+    # 64: sat (90) cannot join PD+G's batch, nor fit one: it fills one and the rest opens the
+    # next; sign (40) does not fit beside sat's 26, so it starts its own
+    got = rm.pack(units, key, 64)
+    assert [sum(len(u[1]) for u in b) for b in got] == [18, 60, 30, 40]
+    assert [{u[0] for u in b} for b in got] == [{"pd"}, {"sat"}, {"sat"}, {"sign"}]
+    # a unit is never cut, even one larger than the batch
+    assert [len(b) for b in rm.pack([("a", [0] * 9), ("a", [0] * 2)], key, 4)] == [1, 1]
+    # every unit once, in order
+    for size in (1, 5, 7, 64, 128, 1000):
+        assert [u for b in rm.pack(units, key, size) for u in b] == units
+
+
 def test_the_grouped_simulation_gives_the_experiments_own_claim_rows():
     """Two conditions run together (their episodes share batches, with draws and sweeps) give
     the rows that each gives alone through the experiments' own simulate and claim_rows."""
