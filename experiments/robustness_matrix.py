@@ -922,7 +922,7 @@ class RobustnessMatrix(Study):
         return [t for c in p.unique for t in base_plan(c.config)]
 
     def check(self, p: Planned, plan: list[Tagged], args: argparse.Namespace) -> str:
-        est = _estimate(p.unique)
+        est = _estimate(p.unique, p.config.batch_size)
         refused = budget.check(est, args.yes, budget.available_bytes())
         if refused:
             raise ConfigError(refused)
@@ -1030,9 +1030,10 @@ def _check_resume(out: Path, config: dict, conditions: dict[str, str]) -> None:
         )
 
 
-def _estimate(conditions: Sequence[Condition]) -> budget.Estimate:
+def _estimate(conditions: Sequence[Condition], batch_size: int = BATCH_SIZE) -> budget.Estimate:
     """The budget of every condition (``experiments.common.budget``), at the per-step cost of
-    the slowest probe among each space's ideal plant and preset."""
+    the slowest probe among each space's ideal plant and preset; the peak is at least that of
+    one batch of ``batch_size`` episodes, the conditions of an effect sharing batches."""
     step: dict[str, float] = {}
     for c in conditions:
         if c.effect in (IDEAL, PRESET):
@@ -1040,9 +1041,12 @@ def _estimate(conditions: Sequence[Condition]) -> budget.Estimate:
             step[c.space] = max(step.get(c.space, 0.0), s)
     parts = [budget.estimate(c.config, c.config.episodes(), step.get(c.space, 0.0))
              for c in conditions]  # fmt: skip
+    longest = max(c.config.episode.duration / c.config.episode.physics.control_period
+                  for c in conditions)  # fmt: skip
+    batch = int(batch_size * longest * budget.BYTES_PER_STEP)
     return budget.Estimate(
         sum(p.runs for p in parts), sum(p.steps for p in parts),
-        sum(p.seconds for p in parts), max(p.peak_bytes for p in parts),
+        sum(p.seconds for p in parts), max(batch, *(p.peak_bytes for p in parts)),
     )  # fmt: skip
 
 

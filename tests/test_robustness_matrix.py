@@ -315,3 +315,17 @@ def test_the_realistic_preset_keeps_the_paper_controllers_and_their_tables_only(
     assert {e.name.split("-")[0] for e in eps} == {"constant", "sinusoid"}  # no fig. 9 group
     assert next(e for e in eps if e.controller.name == "pd_gravity").controller.params["Kp"] == 450
     assert (real.noise_off_twins, real.long_run_s, real.sweep_seeds) == (False, 0.0, 0)
+
+
+def test_the_budget_counts_a_whole_batch_of_episodes_at_the_peak():
+    from experiments.common import budget
+
+    sets = ["duration=2.0", "overrides=['load.time=1.0']", "seeds=1", "robustness_draws=0",
+            "sweep_seeds=0", "controllers=['pd_gravity']", "effects=['friction']",
+            "max_magnitudes=1", "preset=''"]  # fmt: skip
+    conds = rm.plan(rm.load_config(None, sets))
+    one = budget.estimate(conds[0].config, conds[0].config.episodes(), 0.0).peak_bytes
+    for size in (8, 128, 512):  # 2000 steps an episode, BYTES_PER_STEP each
+        got = rm._estimate(conds, size).peak_bytes
+        assert got == max(one, size * 2000 * budget.BYTES_PER_STEP)
+    assert rm._estimate(conds, 512).peak_bytes > one  # a batch of 512 is the larger here
