@@ -128,7 +128,10 @@ def _run_group(
     nthread: int = 0,
     controller: Any = None,
     on_step: Callable[[int], None] | None = None,
-) -> list[Recording]:
+    measure: Callable[[Recording], Any] | None = None,
+) -> list[Any]:
+    """Run one loop of ``cfgs`` and return their recordings, or ``measure`` of each when given
+    (an aborted loop raises :class:`EpisodeAborted` with its recordings, unmeasured)."""
     B, spec, p0 = len(cfgs), plans[0].controller, plans[0]
     if engine == "closed_form":
         stepper = ClosedFormStepper(models[0], plans, cfgs[0].physics.timestep, batched)
@@ -202,7 +205,7 @@ def _run_group(
         )  # fmt: skip
     if res.exc is not None:
         raise EpisodeAborted(recs) from res.exc
-    return recs
+    return recs if measure is None else _measured(recs, measure)
 
 
 #: A batch group of at least ``LANES * LANE_MIN_EPISODES`` episodes runs as this many lanes,
@@ -251,8 +254,8 @@ def _run_lanes(
     lanes = min(LANES, threads, fits) if engine == "mujoco" else 1
     if lanes == 1:
         plans = [plan_episode(c, resolved=r) for c, r in zip(cfgs, resolved, strict=True)]
-        recs = _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread)
-        return recs if measure is None else _measured(recs, measure)
+        return _run_group(cfgs, plans, models, batched=True, engine=engine, nthread=nthread,
+                          measure=measure)  # fmt: skip
     # every lanes-th episode: a group is often sorted by a magnitude that sets the cost of its
     # physics (friction, say), and the lanes should take as long as each other
     parts = [np.arange(i, len(cfgs), lanes) for i in range(lanes)]
@@ -267,13 +270,12 @@ def _run_lanes(
     def lane(ix: np.ndarray, nth: int) -> list[Any]:
         pick = ix.tolist()
         try:
-            recs = _run_group(
+            return _run_group(
                 [cfgs[i] for i in pick],
                 [plan_episode(cfgs[i], resolved=resolved[i]) for i in pick],
                 [models[i] for i in pick],
-                batched=True, engine=engine, nthread=nth, on_step=interrupt,
+                batched=True, engine=engine, nthread=nth, on_step=interrupt, measure=measure,
             )  # fmt: skip
-            return recs if measure is None else _measured(recs, measure)
         except EpisodeAborted:
             raise  # its steps are kept; the other lanes finish theirs
         except BaseException:
