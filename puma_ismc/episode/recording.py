@@ -66,42 +66,50 @@ ARRAYS = (
     "state",  # MuJoCo state (STATE_SPEC) input of the step: time, q, q̇, warmstart, ctrl, load
 )  # fmt: skip
 
-#: The arrays :class:`RecordedArrays` derives on first read, by the group computed together.
-DERIVED = {
-    "q_meas": ("q_meas", "qd_meas"), "qd_meas": ("q_meas", "qd_meas"),
-    "x": ("x",),
-    "e": ("e", "ed"), "ed": ("e", "ed"),
-    "e_meas": ("e_meas", "ed_meas"), "ed_meas": ("e_meas", "ed_meas"),
-    "saturated": ("saturated",),
-}  # fmt: skip
-
 
 @dataclass
 class _Derivation:
     """What :class:`RecordedArrays` needs to derive its arrays: the episode's config, its plan
-    (the noise and the reference) cut to the steps that ran, and the actuators' count."""
+    (the noise and the reference) cut to the steps that ran, and the actuators' count. Each
+    method computes a group of arrays together from the arrays ``a``, read through ``a`` so
+    that each is computed once."""
 
     cfg: EpisodeConfig
     plan: Plan
     sl: slice
     nu: int
 
-    def compute(self, name: str, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The group of ``name`` (:data:`DERIVED`), from the arrays ``a`` (it reads the ones it
-        needs through ``a``, so that each is computed once)."""
-        cfg, plan, sl = self.cfg, self.plan, self.sl
-        if name in ("q_meas", "qd_meas"):  # the true state plus the noise the controller saw
-            return {"q_meas": a["q"] + plan.noise_q[sl], "qd_meas": a["qd"] + plan.noise_qd[sl]}
-        if name == "x":  # eq. 25 at the true q
-            return {"x": pm.forward_kinematics(a["q"][:, :3])}
-        if name in ("e", "ed"):
-            x = a["x"] if cfg.space == "task" else None
-            e, ed = errors(cfg, a["q"][:, :3], a["qd"][:, :3], plan, sl, x)
-            return {"e": e, "ed": ed}
-        if name in ("e_meas", "ed_meas"):
-            e, ed = errors(cfg, a["q_meas"][:, :3], a["qd_meas"][:, :3], plan, sl)
-            return {"e_meas": e, "ed_meas": ed}
+    def measured(self, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The true state plus the noise the controller saw."""
+        p, sl = self.plan, self.sl
+        return {"q_meas": a["q"] + p.noise_q[sl], "qd_meas": a["qd"] + p.noise_qd[sl]}
+
+    def wrist(self, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Eq. 25 at the true q."""
+        return {"x": pm.forward_kinematics(a["q"][:, :3])}
+
+    def true_errors(self, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        x = a["x"] if self.cfg.space == "task" else None
+        e, ed = errors(self.cfg, a["q"][:, :3], a["qd"][:, :3], self.plan, self.sl, x)
+        return {"e": e, "ed": ed}
+
+    def measured_errors(self, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        e, ed = errors(self.cfg, a["q_meas"][:, :3], a["qd_meas"][:, :3], self.plan, self.sl)
+        return {"e_meas": e, "ed_meas": ed}
+
+    def saturation(self, a: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {"saturated": np.abs(a["tau_cmd"]) > pm.TORQUE_LIMITS[: self.nu]}
+
+
+#: The arrays :class:`RecordedArrays` derives on first read, each with the method of
+#: :class:`_Derivation` that computes it (and the others of its group).
+DERIVED = {
+    "q_meas": _Derivation.measured, "qd_meas": _Derivation.measured,
+    "x": _Derivation.wrist,
+    "e": _Derivation.true_errors, "ed": _Derivation.true_errors,
+    "e_meas": _Derivation.measured_errors, "ed_meas": _Derivation.measured_errors,
+    "saturated": _Derivation.saturation,
+}  # fmt: skip
 
 
 class RecordedArrays(Mapping[str, np.ndarray]):
@@ -122,20 +130,20 @@ class RecordedArrays(Mapping[str, np.ndarray]):
         except KeyError:
             if name not in DERIVED or self._derive is None:
                 raise
-        got = self._derive.compute(name, self)
+        got = DERIVED[name](self._derive, self)
         self._arrays.update(got)
         if all(k in self._arrays for k in DERIVED):
             self._derive = None  # every array is here: the plan's noise can go
         return got[name]
 
     def __iter__(self) -> Iterator[str]:
-        return iter([k for k in ARRAYS if k in self._arrays or k in DERIVED])
+        return iter(ARRAYS)  # the loop's and the plan's arrays are stored, the rest derived
 
     def __len__(self) -> int:
-        return sum(1 for _ in self)
+        return len(ARRAYS)
 
     def __contains__(self, name: object) -> bool:
-        return name in self._arrays or name in DERIVED
+        return name in ARRAYS
 
     def __reduce__(self):
         return dict, (dict(self.items()),)
