@@ -229,12 +229,10 @@ def gravity(q: np.ndarray, p: Table1 = TABLE1) -> np.ndarray:
     Sign convention of Armstrong et al.: at q = 0 (upper arm horizontal, forearm vertical up),
     G = (0, g1 + g4, g4) = (0, -36.95, 0.249).
     """
-    q = np.asarray(q, dtype=float)
-    q2, q23 = q[..., 1], q[..., 1] + q[..., 2]  # only the four sines/cosines G needs: a
-    S2, C2, S23, C23 = np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)  # controller's step
+    S2, C2, S23, C23 = _arm_trig(q)  # only the four sines/cosines G needs: a controller's step
     G3 = p.g2 * S23 + p.g4 * C23 + p.g5 * S23
     G2 = p.g1 * C2 + p.g3 * S2 + G3
-    out = np.zeros((*q.shape[:-1], 3))  # (filled in place: np.stack costs as much as G)
+    out = np.zeros((*S2.shape, 3))  # (filled in place: np.stack costs as much as G)
     out[..., 1], out[..., 2] = G2, G3
     return out
 
@@ -250,12 +248,19 @@ def bias(q: np.ndarray, qd: np.ndarray, p: Table1 = TABLE1) -> np.ndarray:
     return coriolis_centrifugal(q, qd, p) + gravity(q, p)
 
 
-def _wrist_trig(q: np.ndarray):
-    """sin and cos of q1, q2 and q2 + q3, each of shape q.shape[:-1]: the six of the eight of
-    :func:`_trig` that eqs. 25–26 use (a sine costs ≈ 10 ns per element, most of FK's time)."""
+def _arm_trig(q: np.ndarray):
+    """sin and cos of q2 and q2 + q3, each of shape q.shape[:-1]: the four of the eight of
+    :func:`_trig` that G uses (a sine costs ≈ 10 ns per element)."""
     q = np.asarray(q, dtype=float)
-    q1, q2, q23 = q[..., 0], q[..., 1], q[..., 1] + q[..., 2]
-    return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)
+    q2, q23 = q[..., 1], q[..., 1] + q[..., 2]
+    return np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)
+
+
+def _wrist_trig(q: np.ndarray):
+    """sin and cos of q1, q2 and q2 + q3: the six of the eight of :func:`_trig` that eqs.
+    25–26 use (most of FK's time)."""
+    q1 = np.asarray(q, dtype=float)[..., 0]
+    return (np.sin(q1), np.cos(q1), *_arm_trig(q))
 
 
 def forward_kinematics(q: np.ndarray, L: Lengths = LENGTHS) -> np.ndarray:
