@@ -1041,9 +1041,8 @@ def _estimate(conditions: Sequence[Condition], batch_size: int = BATCH_SIZE) -> 
             step[c.space] = max(step.get(c.space, 0.0), s)
     parts = [budget.estimate(c.config, c.config.episodes(), step.get(c.space, 0.0))
              for c in conditions]  # fmt: skip
-    longest = max(c.config.episode.duration / c.config.episode.physics.control_period
-                  for c in conditions)  # fmt: skip
-    batch = int(batch_size * longest * budget.BYTES_PER_STEP)
+    longest = max(budget.episode_steps(c.config) for c in conditions)
+    batch = batch_size * longest * budget.BYTES_PER_STEP
     return budget.Estimate(
         sum(p.runs for p in parts), sum(p.steps for p in parts),
         sum(p.seconds for p in parts), max(batch, *(p.peak_bytes for p in parts)),

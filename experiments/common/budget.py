@@ -44,10 +44,15 @@ def _duration(s: float) -> str:
     return f"{s:.0f} s" if s < 120 else (f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h")
 
 
+def episode_steps(cfg: ExperimentConfig) -> int:
+    """Control steps of one of ``cfg``'s episodes."""
+    return max(1, int(cfg.episode.duration / cfg.episode.physics.control_period))
+
+
 def estimate(cfg: ExperimentConfig, episodes: list[EpisodeConfig], step_s: float) -> Estimate:
     """The estimate of a run of ``episodes`` under ``cfg`` at ``step_s`` seconds a step."""
     dt = cfg.episode.physics.control_period
-    n = max(1, int(cfg.episode.duration / dt))
+    n = episode_steps(cfg)
     twin = int(cfg.noise_off_twins and cfg.episode.noise.enabled)
     ctrls = {(e.controller.name, e.controller.label) for e in episodes}
     draws = cfg.robustness_draws * len(ctrls)  # at most: every controller to the last stage
