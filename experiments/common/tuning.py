@@ -454,7 +454,9 @@ class TuningStudy:
     def save(self, first: int) -> None:
         """Write the in-memory trials numbered ``first`` and later (all finished) to the
         storage, in order, one transaction each."""
-        self.stored.add_trials([t for t in self.study.get_trials() if t.number >= first])
+        # (no deep copy: add_trials only reads them)
+        trials = self.study.get_trials(deepcopy=False)
+        self.stored.add_trials([t for t in trials if t.number >= first])
 
 
 def open_study(
