@@ -368,9 +368,7 @@ def test_trial_rows_read_a_trials_result_stored_as_one_attribute_or_one_each():
         st.add_trial(optuna.trial.create_trial(params={"Kp": 700.0}, distributions=dist,
                                                value=3.0, user_attrs=attrs))  # fmt: skip
     rows = tuning.trial_rows(st)
+    keys = ("feasible", "error", "chattering_Nm", "overshoot_pct", "saturated_pct", "diverged")
     for r in rows:
-        assert {k: r[k] for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
-                                  "saturated_pct", "diverged")} == {
-            k: result[k] for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
-                                   "saturated_pct", "diverged")}  # fmt: skip
+        assert {k: r[k] for k in keys} == {k: result[k] for k in keys}
         assert r["param.Kp"] == 700.0 and r["value"] == 3.0 and not r["paper"]
