@@ -169,6 +169,63 @@ def test_lanes_do_not_change_the_episodes(monkeypatch, small_lanes):
             np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=f"{a.name}: {k}")
 
 
+def test_the_last_lane_takes_the_threads_of_the_lane_that_ended_and_keeps_the_bits(
+    monkeypatch, small_lanes
+):
+    # One group of four episodes in two lanes. Lane 1 (the odd episodes) diverges in its first
+    # steps; lane 0 then steps on both threads. Its episodes have plants of their own (a
+    # payload: set_models), and one of them diverges after the hand-over (a 1e9 N·m load at
+    # 0.4 s; its message counts MuJoCo's bad-state warnings, which the new batch raised), so
+    # that the new batch then steps a subset of the episodes.
+    from puma_ismc.episode import steppers
+
+    base = EpisodeConfig(duration=0.8, controller=ControllerConfig("ismc/sat"), max_qd=50.0)
+    wild = dataclasses.replace(
+        base, controller=ControllerConfig("ismc/sat", {"K0": 0.0, "K1": 0.0, "K2": 1e7}),
+        load=LoadConfig(time=0.0, torque=(1e5,) * 3),
+    )  # fmt: skip
+    late = dataclasses.replace(base, load=LoadConfig(time=0.4, torque=(1e9,) * 3))
+    cfgs = [
+        dataclasses.replace(base, name="ok", seed=1,
+                            variation=VariationConfig(payload_mass=1.5)),
+        dataclasses.replace(wild, name="wild1", seed=2),
+        dataclasses.replace(late, name="late", seed=3),
+        dataclasses.replace(wild, name="wild2", seed=4),
+    ]  # fmt: skip
+    taken: list[int] = []
+    real_take = steppers.ThreadShare.take
+
+    def spy(self):
+        n = real_take(self)
+        if n:
+            taken.append(n)
+        return n
+
+    monkeypatch.setattr(steppers.ThreadShare, "take", spy)
+    two = run_batch(cfgs, nthread=2)
+    assert taken == [1]  # lane 0 took lane 1's thread once
+    assert [r.status for r in two] == ["ok", "diverged", "diverged", "diverged"]
+    assert len(two[1].t) < 100 and 400 < len(two[2].t) < 800 and len(two[0].t) == 800
+    assert "warnings 0" not in two[2].message
+    one = run_batch(cfgs, nthread=1)  # one lane, one thread: nothing handed over
+    for a, b in zip(one, two, strict=True):
+        assert (a.status, a.message) == (b.status, b.message)
+        for k in ARRAYS:
+            np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=f"{a.name}: {k}")
+
+
+def test_thread_share_gives_the_free_threads_to_the_last_lane_only_once():
+    from puma_ismc.episode.steppers import ThreadShare
+
+    share = ThreadShare(3)
+    assert share.take() == 0  # nothing free yet
+    share.release(2)
+    assert share.take() == 0  # two lanes still running: neither takes
+    share.release(1)
+    assert share.take() == 3  # the last lane takes every free thread
+    assert share.take() == 0  # once
+
+
 _CTRL_C = """
 import os, signal, sys, threading
 import numpy as np

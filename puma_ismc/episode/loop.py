@@ -90,6 +90,7 @@ def run_loop(
     batched = stepper.batched
     qpos, qvel, ctrl_buf, qfrc = stepper.qpos, stepper.qvel, stepper.ctrl, stepper.qfrc
     advance, expected = stepper.advance, stepper.ctrl.shape
+    poll = getattr(stepper, "poll", None)  # a batch's: more threads when other lanes end
     get_signals = getattr(controller, "signals", None)
     bufs: dict[str, np.ndarray] | None = None
     res = LoopResult(np.full(B, n), ["ok"] * B, [""] * B)
@@ -178,6 +179,8 @@ def run_loop(
                     t_block = now
                 if check(k, u):
                     break
+                if poll is not None:
+                    poll()
         else:
             if n % CHECK_EVERY:  # the last, partial block of steps
                 check(n - 1, u)

@@ -32,7 +32,7 @@ from puma_ismc.episode.loop import run_loop
 from puma_ismc.episode.plan import Plan, context, plan_episode, validate
 from puma_ismc.episode.plant import prepare_plant, state_slices
 from puma_ismc.episode.recording import EpisodeAborted, Recording, finish
-from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper
+from puma_ismc.episode.steppers import BatchStepper, ClosedFormStepper, MjDataStepper, ThreadShare
 from puma_ismc.nonidealities import effects as nonideal
 from puma_ismc.nonidealities.base import EffectContext
 from puma_ismc.typed import freeze
@@ -129,14 +129,16 @@ def _run_group(
     controller: Any = None,
     on_step: Callable[[int], None] | None = None,
     measure: Callable[[Recording], Any] | None = None,
+    share: ThreadShare | None = None,
 ) -> list[Any]:
     """Run one loop of ``cfgs`` and return their recordings, or ``measure`` of each when given
-    (an aborted loop raises :class:`EpisodeAborted` with its recordings, unmeasured)."""
+    (an aborted loop raises :class:`EpisodeAborted` with its recordings, unmeasured);
+    ``share``: the threads of the group's lanes, for a batched loop."""
     B, spec, p0 = len(cfgs), plans[0].controller, plans[0]
     if engine == "closed_form":
         stepper = ClosedFormStepper(models[0], plans, cfgs[0].physics.timestep, batched)
     elif batched:
-        stepper = BatchStepper(models, plans, nthread)
+        stepper = BatchStepper(models, plans, nthread, share)
     else:
         stepper = MjDataStepper(models[0], p0)
     meta: dict = {"engine": engine}
@@ -261,6 +263,7 @@ def _run_lanes(
     parts = [np.arange(i, len(cfgs), lanes) for i in range(lanes)]
     shares = [threads // lanes + (i < threads % lanes) for i in range(lanes)]
     stop = threading.Event()
+    share = ThreadShare(lanes)  # the last lane stepping takes the threads of those that ended
 
     def interrupt(k: int) -> None:
         """Ctrl-C reaches the main thread only: the lanes stop at their next step."""
@@ -275,12 +278,15 @@ def _run_lanes(
                 [plan_episode(cfgs[i], resolved=resolved[i]) for i in pick],
                 [models[i] for i in pick],
                 batched=True, engine=engine, nthread=nth, on_step=interrupt, measure=measure,
+                share=share,
             )  # fmt: skip
         except EpisodeAborted:
             raise  # its steps are kept; the other lanes finish theirs
         except BaseException:
             stop.set()  # failed outside the loop (no steps to keep): the others stop too
             raise
+        finally:  # its recordings measured too: its threads are free
+            share.release(nth)
 
     with ThreadPoolExecutor(lanes, thread_name_prefix="puma-ismc-lane") as pool:
         futures = [

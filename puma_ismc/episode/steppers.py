@@ -9,7 +9,9 @@ state that goes into each step, steps one control period and records the applied
 * ``state`` (B, n, nstate) and ``tau`` (B, n, nu): the recorded rows (B = 1 for one episode);
 * ``advance(k)``: record state row k, step, record the applied torque of step k;
 * ``warnings()``: MuJoCo's bad-state warnings so far, per episode, shape (B,);
-* ``keep(alive)``: from now on, step only the episodes where ``alive`` is True.
+* ``keep(alive)``: from now on, step only the episodes where ``alive`` is True;
+* ``poll()`` (optional; the loop calls it between steps now and then): :class:`BatchStepper`
+  takes the threads that the other lanes of its group have handed back (:class:`ThreadShare`).
 
 :class:`MjDataStepper` runs one ``MjData``, :class:`BatchStepper` a ``mujoco.batch.Batch``,
 and :class:`ClosedFormStepper` integrates the paper's closed form (eq. 24) with RK4 in numpy,
@@ -18,6 +20,7 @@ the way the paper's results would be produced without an engine.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 
 import mujoco
@@ -62,13 +65,49 @@ class MjDataStepper:
         """One episode: the loop stops when it ends."""
 
 
+class ThreadShare:
+    """The threads of a batch group's lanes (:func:`puma_ismc.episode.run_batch`). A lane that
+    ends hands its threads back; the last lane still stepping takes them all and steps its
+    episodes on them from its next :meth:`BatchStepper.poll` on. Lanes take as long as each
+    other only on average: on a shared machine one often ends a tenth of a second or more
+    before the other (up to 0.6 s of a 3 s tuning batch, measured), and its core would sit idle
+    while the other lane finishes alone."""
+
+    def __init__(self, lanes: int):
+        self._lock = threading.Lock()
+        self._running, self._spare = lanes, 0
+
+    def release(self, nthread: int) -> None:
+        """A lane has ended: its ``nthread`` threads are free."""
+        with self._lock:
+            self._running -= 1
+            self._spare += nthread
+
+    def take(self) -> int:
+        """The free threads, for the last lane still running (once); 0 for any other."""
+        if self._running != 1 or not self._spare:  # the common case, read without the lock
+            return 0
+        with self._lock:
+            n, self._spare = self._spare, 0
+            return n
+
+
 class BatchStepper:
     """B episodes on one ``mujoco.batch.Batch`` (``nthread`` threads, 0: all cores); the
-    episodes may have different plants of the same sizes (``set_models``)."""
+    episodes may have different plants of the same sizes (``set_models``). With a ``share``,
+    :meth:`poll` moves the episodes to a batch on more threads once the group's other lanes
+    have ended: each simulation is its state row, so the new batch steps on from the rows and
+    gives the same bits (``mujoco.batch`` is bit-identical at any thread count)."""
 
     batched = True
 
-    def __init__(self, models: Sequence[mujoco.MjModel], plans: Sequence[Plan], nthread: int = 0):
+    def __init__(
+        self,
+        models: Sequence[mujoco.MjModel],
+        plans: Sequence[Plan],
+        nthread: int = 0,
+        share: ThreadShare | None = None,
+    ):
         from mujoco.batch import Batch
 
         B, m = len(plans), models[0]
@@ -80,7 +119,8 @@ class BatchStepper:
         self.qpos[:] = np.stack([p.q0 for p in plans])
         self.qvel[:] = np.stack([p.qd0 for p in plans])
         batch.forward()
-        self.batch = batch
+        self.batch, self._models, self._share = batch, models, share
+        self._nthread = batch.nthread
         n, substeps = plans[0].n, plans[0].substeps
         cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
         # stored time-major, (n, B, ...), so that each step writes one contiguous block; the
@@ -89,22 +129,49 @@ class BatchStepper:
         self.state, self.tau = rows.swapaxes(0, 1), taus.swapaxes(0, 1)
         if len(cols) and (np.diff(cols) == 1).all():  # a slice copies without a temporary
             cols = slice(int(cols[0]), int(cols[-1]) + 1)
-        # the simulations to step (None: every one), in a cell rather than on self: a closure
-        # over self would make a reference cycle that keeps the batch's arrays until a full GC
+        # the simulations to step (None: every one) and the batch on more threads once grown
+        # (:meth:`poll`), in cells rather than on self: a closure over self would make a
+        # reference cycle that keeps the batch's arrays until a full GC
         self._ids: list[np.ndarray | None] = [None]
-        ids = self._ids
+        self._grown: list = [None]
+        ids, grown = self._ids, self._grown
         state, force = batch.state, batch.bind("actuator_force")
         live = state[:, cols] if isinstance(cols, slice) else None  # a view, made once
 
         def advance(k: int) -> None:
             rows[k] = live if live is not None else state[:, cols]
-            batch.step(ids[0], nstep=substeps)
-            taus[k] = force
+            if grown[0] is None:
+                batch.step(ids[0], nstep=substeps)
+                taus[k] = force
+            else:  # the same rows, stepped on the grown batch
+                big, big_state, big_force = grown[0]
+                big_state[...] = state
+                big.step(ids[0], nstep=substeps)
+                state[...] = big_state
+                taus[k] = big_force
 
         self.advance = advance
 
+    def poll(self) -> None:
+        """Between two steps: take the threads the group's ended lanes handed back, if any."""
+        extra = self._share.take() if self._share is not None else 0
+        if not extra:
+            return
+        from mujoco.batch import Batch
+
+        self._share = None
+        old = self.batch
+        big = Batch(old.model, nsim=old.nsim, nthread=self._nthread + extra)
+        if any(mi is not old.model for mi in self._models):
+            big.set_models(list(self._models))
+        big.state[...] = old.state
+        self._grown[0] = (big, big.state, big.bind("actuator_force"))
+
     def warnings(self) -> np.ndarray:
-        return self.batch.warning[:, list(BAD_STATE_WARNINGS), 1].sum(axis=1)
+        w = self.batch.warning[:, list(BAD_STATE_WARNINGS), 1].sum(axis=1)
+        if self._grown[0] is not None:
+            w = w + self._grown[0][0].warning[:, list(BAD_STATE_WARNINGS), 1].sum(axis=1)
+        return w
 
     def keep(self, alive: np.ndarray) -> None:
         self._ids[0] = None if alive.all() else np.nonzero(alive)[0]
