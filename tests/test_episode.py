@@ -234,6 +234,28 @@ def test_a_negative_zero_in_the_reference_is_kept_whatever_was_planned_before():
     assert not np.signbit(pos.q_ref[0, 0]) and np.signbit(neg.q_ref[0, 0])
 
 
+def test_episodes_of_one_seed_share_its_noise_drawn_once_from_the_seeds_generator():
+    # the noise is drawn from the seed's generator once and shared, read-only, by every
+    # episode of that seed and noise (another controller, other gains); other seeds or σ
+    # draw their own
+    from puma_ismc.episode import plan_episode
+    from puma_ismc.sensors import GaussianNoise
+
+    cfg = EpisodeConfig(duration=0.5, seed=41)
+    a = plan_episode(cfg)
+    b = plan_episode(dataclasses.replace(cfg, controller=ControllerConfig("ismc/sat")))
+    assert a.noise_q is b.noise_q and a.noise_qd is b.noise_qd
+    assert not a.noise_q.flags.writeable and not a.noise_qd.flags.writeable
+    want = GaussianNoise(np.deg2rad(0.172), np.deg2rad(0.5)).sample(np.random.default_rng(41), 500)
+    np.testing.assert_array_equal(a.noise_q, want[0])
+    np.testing.assert_array_equal(a.noise_qd, want[1])
+    other = plan_episode(dataclasses.replace(cfg, seed=42))
+    louder = plan_episode(dataclasses.replace(cfg, noise=NoiseConfig(sigma_q_deg=0.5)))
+    assert not np.array_equal(other.noise_q, a.noise_q)
+    np.testing.assert_allclose(louder.noise_q, a.noise_q * (0.5 / 0.172), rtol=1e-12)
+    assert louder.noise_q is not a.noise_q
+
+
 def test_a_recording_keeps_the_controllers_complete_parameters_once(plant):
     # run from Python with no parameters, or with an instance: the recording's config holds the
     # complete set (the figures and facts read it), its metadata the facts, not a second copy

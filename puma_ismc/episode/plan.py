@@ -161,6 +161,19 @@ def _joint_wrist_path(r, n: int, dt: float, key: str = "") -> np.ndarray:
     return x
 
 
+@lru_cache(maxsize=16)
+def _noise(
+    seed: int, n: int, nv: int, sigma_q: float, sigma_qd: float, enabled: bool, key: str = ""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The measurement noise of ``n`` control steps drawn from ``seed``'s generator (rad,
+    rad/s; :meth:`GaussianNoise.sample`): the same for every episode of that seed (each
+    controller of a comparison, each trial of a study), so drawn once (read-only arrays);
+    called through :func:`_cached`."""
+    nq, nqd = GaussianNoise(sigma_q, sigma_qd, enabled).sample(np.random.default_rng(seed), n, nv)
+    nq.flags.writeable = nqd.flags.writeable = False
+    return nq, nqd
+
+
 def _cached(fn, *args):
     """``fn(*args)`` of an ``lru_cache`` keyed also on the arguments' ``repr``, which keeps a
     −0.0 apart from a 0.0 (the same config must give the same bits, whatever was planned
@@ -240,11 +253,8 @@ def plan_episode(
     dt = cfg.physics.control_period
     n = int(math.floor(cfg.duration / dt + 1e-9))
     t, ref = _cached(_samples, cfg.reference, n, dt)
-    rng = np.random.default_rng(cfg.seed)
-    noise = GaussianNoise(
-        math.radians(cfg.noise.sigma_q_deg), math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled
-    )
-    nq, nqd = noise.sample(rng, n, nv)
+    nq, nqd = _cached(_noise, cfg.seed, n, nv, math.radians(cfg.noise.sigma_q_deg),
+                      math.radians(cfg.noise.sigma_qd_deg), cfg.noise.enabled)  # fmt: skip
     applied = None
     if cfg.nonideal.any_on:  # drawn rows (coloured noise) and constant forces (friction)
         nq, nqd = nonideal.add_rows(cfg, n, dt, nq, nqd)
