@@ -10,6 +10,7 @@ from puma_ismc import paper_model as pm
 from puma_ismc.config import (
     ControllerConfig,
     EpisodeConfig,
+    LoadConfig,
     NoiseConfig,
     PhysicsConfig,
     ReferenceConfig,
@@ -234,7 +235,7 @@ def test_a_negative_zero_in_the_reference_is_kept_whatever_was_planned_before():
     assert not np.signbit(pos.q_ref[0, 0]) and np.signbit(neg.q_ref[0, 0])
 
 
-def test_episodes_of_one_seed_share_its_noise_drawn_once_from_the_seeds_generator():
+def test_episodes_of_one_seed_and_load_share_their_noise_and_load_drawn_once():
     # the noise is drawn from the seed's generator once and shared, read-only, by every
     # episode of that seed and noise (another controller, other gains); other seeds or σ
     # draw their own
@@ -254,6 +255,14 @@ def test_episodes_of_one_seed_share_its_noise_drawn_once_from_the_seeds_generato
     assert not np.array_equal(other.noise_q, a.noise_q)
     np.testing.assert_allclose(louder.noise_q, a.noise_q * (0.5 / 0.172), rtol=1e-12)
     assert louder.noise_q is not a.noise_q
+    # the load's schedule likewise (τ_l = 10 N·m from 5 s on by default; here from 0.25 s)
+    from puma_ismc.disturbances import StepLoad
+
+    at = dataclasses.replace(cfg, load=LoadConfig(time=0.25))
+    la, lb = plan_episode(at), plan_episode(dataclasses.replace(at, seed=42))
+    assert la.load is lb.load and not la.load.flags.writeable
+    np.testing.assert_array_equal(la.load, StepLoad(0.25).schedule(np.arange(500) * 1e-3))
+    assert la.load[249].sum() == 0.0 and (la.load[250] == 10.0).all()
 
 
 def test_a_recording_keeps_the_controllers_complete_parameters_once(plant):

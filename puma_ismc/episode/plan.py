@@ -174,6 +174,18 @@ def _noise(
     return nq, nqd
 
 
+@lru_cache(maxsize=16)
+def _load(
+    time: float, torque: tuple[float, ...], enabled: bool, n: int, dt: float, key: str = ""
+) -> np.ndarray:
+    """τ_l at the control instants k·dt (N·m, (n, dof); :meth:`StepLoad.schedule`): the same
+    for every episode of that load, so computed once (read-only); called through
+    :func:`_cached`."""
+    load = StepLoad(time, torque, enabled).schedule(np.arange(n) * dt)
+    load.flags.writeable = False
+    return load
+
+
 def _cached(fn, *args):
     """``fn(*args)`` of an ``lru_cache`` keyed also on the arguments' ``repr``, which keeps a
     −0.0 apart from a 0.0 (the same config must give the same bits, whatever was planned
@@ -261,7 +273,7 @@ def plan_episode(
         applied = nonideal.applied(cfg)
     sign = -1.0 if cfg.load.added else 1.0  # the text's reading: τ + torque, so τ_l = −torque
     torque = tuple(sign * v for v in cfg.load.torque)
-    load = StepLoad(cfg.load.time, torque, cfg.load.enabled).schedule(t)
+    load = _cached(_load, cfg.load.time, torque, cfg.load.enabled, n, dt)
     q0 = initial_state(cfg, ref)
     if cfg.space == "task":  # the joint path follows the reference's branch, whatever q(0)
         q_ref, qd_ref = _cached(_task_joint_path, cfg.reference, n, dt, tuple(cfg.initial.ik_guess))
