@@ -174,6 +174,40 @@ def test_a_killed_study_resumes_to_the_same_trials(reference_study, tmp_path, mo
     assert params_and_values(out) == params_and_values(reference_study)
 
 
+def test_each_batch_is_stored_by_the_writer_thread_in_order_and_its_errors_surface(
+    tmp_path, monkeypatch
+):
+    import threading
+
+    tc = tuning.load_tune(None, ["study.trials=6", "study.batch=2", "study.startup_trials=2",
+                                 "conditions.duration=1.2", "conditions.seeds=1",
+                                 "conditions.references=[\"constant\"]"])  # fmt: skip
+    s = tuning.setup(tc, "pd_gravity", "joint")
+    saved: list[tuple[str, list[int]]] = []
+    real = tuning.TuningStudy.save
+
+    def spy(self, trials):
+        saved.append((threading.current_thread().name, [t.number for t in trials]))
+        real(self, trials)
+
+    monkeypatch.setattr(tuning.TuningStudy, "save", spy)
+    ts = tuning.open_study(tc, s, f"sqlite:///{tmp_path / 'a.db'}", resume=False)
+    with tuning.Evaluator(tc.objective) as ev:
+        tuning.run_study(tc, s, ts, ev)
+    assert [numbers for _, numbers in saved] == [[0, 1], [2, 3], [4, 5]]  # each batch once
+    assert all(name.startswith("puma-ismc-storage") for name, _ in saved)
+    assert [t.number for t in ts.stored.get_trials()] == [0, 1, 2, 3, 4, 5]  # all, on return
+
+    def fails(self, trials):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(tuning.TuningStudy, "save", fails)
+    ts = tuning.open_study(tc, s, f"sqlite:///{tmp_path / 'b.db'}", resume=False)
+    with tuning.Evaluator(tc.objective) as ev, pytest.raises(OSError, match="disk full"):
+        tuning.run_study(tc, s, ts, ev)  # the writer's error is raised, not lost
+    assert len(ts.study.get_trials()) == 4  # raised before a third batch was run
+
+
 def test_resume_refuses_a_study_with_unfinished_trials(tmp_path):
     """An older driver left asked trials RUNNING in the storage; this one writes finished
     batches only, and says so rather than mixing trial numbers."""

@@ -19,8 +19,10 @@ runs the study in memory and writes each batch's trials to the storage once they
 finished (:class:`TuningStudy`), so the storage never holds a half-run batch: a killed study
 resumes with ``--resume`` from its last stored batch, asks the next batch with the same seed,
 and has the same trials as one that was never killed; Dask gives the same trials as a local
-run. (A kill while a batch is being written, a few ms, leaves part of it stored; the resumed
-study then goes on from there, with other trials than an unbroken one.)
+run. A batch is written by a writer thread while the next one runs, and every batch is stored
+before :func:`run_study` returns or raises (Ctrl-C waits for the write). (A hard kill while a
+batch is being written, some 10 ms a trial, leaves part of it stored; the resumed study then
+goes on from there, with other trials than an unbroken one.)
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -451,12 +454,15 @@ class TuningStudy:
     def study_name(self) -> str:
         return self.stored.study_name
 
-    def save(self, first: int) -> None:
-        """Write the in-memory trials numbered ``first`` and later (all finished) to the
-        storage, in order, one transaction each."""
-        # (no deep copy: add_trials only reads them)
-        trials = self.study.get_trials(deepcopy=False)
-        self.stored.add_trials([t for t in trials if t.number >= first])
+    def finished(self, first: int) -> list:
+        """The in-memory trials numbered ``first`` and later, all finished (not deep-copied:
+        a finished trial is never changed, and add_trials only reads them)."""
+        return [t for t in self.study.get_trials(deepcopy=False) if t.number >= first]
+
+    def save(self, trials: list) -> None:
+        """Write finished ``trials`` (:meth:`finished`) to the storage, in order, one
+        transaction each."""
+        self.stored.add_trials(trials)
 
 
 def open_study(
@@ -534,26 +540,38 @@ def run_study(
     on_batch: Callable[[Any], None] | None = None,
 ) -> TuningStudy:
     """Run the study until it holds ``tc.study.trials`` finished trials, a batch at a time:
-    ask, run, report, prune and tell in memory, then write the batch to the storage.
-    ``on_batch(study)`` (the in-memory study) after each batch is stored."""
+    ask, run, report, prune and tell in memory, then write the batch to the storage in a writer
+    thread while the next batch runs. Writing a batch of 16 trials takes ≈ 0.16 s, most of the
+    time between two batches, while a core would be idle; much of it is SQLite's, which runs
+    without the GIL. Batches are written in order, one at a time, and every batch is stored
+    before this returns or raises (Ctrl-C included). ``on_batch(study)`` (the in-memory study)
+    after each batch is told."""
     optuna = require_optuna()
 
     dists = distributions(optuna, s)
     study = ts.study
-    while True:
-        trials = study.get_trials(deepcopy=False)  # all finished: batches end told
-        if len(trials) >= tc.study.trials:
-            return ts
-        k = min(tc.study.batch, tc.study.trials - len(trials))
-        study.sampler = _sampler(optuna, tc, len(trials))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            batch = [study.ask(dists) for _ in range(k)]
-        _run_batch(study, s, batch, evaluate, constrain=tc.study.sampler == "tpe",
-                   staged=tc.study.staged)  # fmt: skip
-        ts.save(batch[0].number)
-        if on_batch is not None:
-            on_batch(study)
+    with ThreadPoolExecutor(1, thread_name_prefix="puma-ismc-storage") as writer:
+        pending = None
+        try:
+            while True:
+                trials = study.get_trials(deepcopy=False)  # all finished: batches end told
+                if len(trials) >= tc.study.trials:
+                    return ts
+                k = min(tc.study.batch, tc.study.trials - len(trials))
+                study.sampler = _sampler(optuna, tc, len(trials))
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    batch = [study.ask(dists) for _ in range(k)]
+                _run_batch(study, s, batch, evaluate, constrain=tc.study.sampler == "tpe",
+                           staged=tc.study.staged)  # fmt: skip
+                if pending is not None:
+                    pending.result()  # the batch before is stored (or its error raised)
+                pending = writer.submit(ts.save, ts.finished(batch[0].number))
+                if on_batch is not None:
+                    on_batch(study)
+        finally:  # the last batch told is stored, even when a batch raised
+            if pending is not None:
+                pending.result()
 
 
 def _split(terms: list, sizes: list[int]) -> list[list]:
