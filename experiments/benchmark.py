@@ -41,6 +41,9 @@ whose 64 recordings take hundreds of MB, runs after the single episodes have bee
 Writes ``benchmark.json`` with
 ``ratios: {name: {"measured": x, "target": "≤ y", "met": bool}}`` (``measured`` None and
 ``met`` None, with a ``note``, where a ratio could not be measured) and prints the same table.
+``measured`` is the ratio of the two sides' medians; a ratio timed in rounds also has each
+round's ratio (``round_ratios``: the path over the floor run beside it, in the same phase of
+the machine) and their median (``median_of_round_ratios``).
 """
 
 from __future__ import annotations
@@ -395,12 +398,27 @@ def run(
         med[k], log[k] = mx[k]["median_s"], mx[k]
         print(f"  {k}: median {med[k] * 1e3:.1f} ms over {len(mx[k]['times_s'])}", flush=True)
     mcap_ratio = med["mcap"] / med["joint"]
+
+    def rounds(a: str, b: str) -> dict:
+        """Each round's ratio a/b, of the calls timed side by side in that round (a floor and
+        its path run one after the other, in the same phase of the machine), and their median:
+        beside the ratio of medians, which pairs a median path with a median floor that may
+        have run in another phase."""
+        per = [x / y for x, y in zip(log[a]["times_s"], log[b]["times_s"], strict=True)]
+        return {"round_ratios": per, "median_of_round_ratios": statistics.median(per)}
+
     ratios = {
         "joint/floor": _ratio(
-            "joint/floor", med["joint"] / med["floor"], floor_replay_rad=replay["floor"]
+            "joint/floor",
+            med["joint"] / med["floor"],
+            floor_replay_rad=replay["floor"],
+            **rounds("joint", "floor"),
         ),
         "task/floor": _ratio(
-            "task/floor", med["task"] / med["task_floor"], floor_replay_rad=replay["task_floor"]
+            "task/floor",
+            med["task"] / med["task_floor"],
+            floor_replay_rad=replay["task_floor"],
+            **rounds("task", "task_floor"),
         ),
         "batch/floor": _ratio(
             "batch/floor",
@@ -408,6 +426,7 @@ def run(
             episodes=episodes,
             nthread=nthread,
             floor_replay_rad=replay["batch_floor"],
+            **rounds("batch", "batch_floor"),
         ),
         "mcap/episode": _ratio("mcap/episode", mcap_ratio, mcap_bytes=mcap_bytes),
         "experiment/simulation": (
@@ -419,7 +438,12 @@ def run(
             "closed_form/episode", med["closed_form"] / med["joint_beside_closed_form"]
         ),
         "sweep_memory": sweep_memory_ratio(*sweep),
-        "tune/floor": _ratio("tune/floor", med["tune"] / med["tune_floor"], **tune_info),
+        "tune/floor": _ratio(
+            "tune/floor",
+            med["tune"] / med["tune_floor"],
+            **tune_info,
+            **rounds("tune", "tune_floor"),
+        ),
         "matrix/floor": _ratio(
             "matrix/floor",
             med["matrix"] / med["matrix_floor"],
@@ -427,6 +451,7 @@ def run(
             batches=mx["batches"],
             conditions=mx["conditions"],
             floor_replay_rad=mx["floor_replay_rad"],
+            **rounds("matrix", "matrix_floor"),
         ),  # fmt: skip
     }
     mc_ = ratios["mcap/episode"]
@@ -472,12 +497,15 @@ def nonideal_costs(joint: EpisodeConfig, repeats: int) -> dict[str, float]:
 
 
 def table(report: dict) -> str:
-    lines = [f"{'ratio':24s} {'measured':>9s}  {'target':8s} met", "-" * 50]
+    """The ratios, their targets and verdicts, and (where the two sides ran in rounds) each
+    round's ratio."""
+    lines = [f"{'ratio':24s} {'measured':>9s}  {'target':8s} met   by round", "-" * 62]
     for k, v in report["ratios"].items():
         x = "—" if v["measured"] is None else f"{v['measured']:.2f}"
         met = {True: "yes", False: "NO", None: "—"}[v["met"]]
+        per = " ".join(f"{r:.2f}" for r in v.get("round_ratios", ()))
         note = f"  ({v['note']})" if v.get("note") else ""
-        lines.append(f"{k:24s} {x:>9s}  {v['target']:8s} {met}{note}")
+        lines.append(f"{k:24s} {x:>9s}  {v['target']:8s} {met:5s} {per}{note}".rstrip())
     return "\n".join(lines)
 
 

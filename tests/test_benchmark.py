@@ -22,6 +22,16 @@ def test_quick_benchmark_reports_every_ratio(tmp_path):
             assert r["measured"] > 0 and isinstance(r["met"], bool)
     assert report["ratios"]["experiment/simulation"]["measured"] is None
     assert "joint/floor" in table(report)
+    for name in ("joint/floor", "task/floor", "batch/floor", "tune/floor", "matrix/floor"):
+        r = report["ratios"][name]  # one round: its ratio is the ratio of the medians
+        assert r["round_ratios"] == [pytest.approx(r["measured"])]
+        assert r["median_of_round_ratios"] == pytest.approx(r["measured"])
+
+
+def test_the_table_shows_each_rounds_ratio():
+    r = {**_ratio("tune/floor", 1.296), "round_ratios": [1.18, 1.297, 1.19]}
+    line = next(x for x in table({"ratios": {"tune/floor": r}}).splitlines() if "tune" in x)
+    assert line.split()[1:] == ["1.30", "≤", "1.3", "yes", "1.18", "1.30", "1.19"]
 
 
 def test_ratio_verdicts_and_the_phases_line():
