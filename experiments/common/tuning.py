@@ -69,8 +69,9 @@ CONSTRAINTS = ("overshoot_pct_over_threshold", "saturated_pct", "diverged_episod
 #: chattering, worst overshoot and saturation, diverged episodes), its constraints, whether it
 #: is feasible, and how many conditions (stages) it ran before the pruner stopped it.
 RESULT_ATTR = "result"
-RESULT_KEYS = ("constraints", "feasible", "error", "chattering_Nm", "overshoot_pct",
-               "saturated_pct", "diverged", "stages_run")  # fmt: skip
+#: The result's keys that :func:`trial_rows` gives each trial's row (and ``trials.csv``).
+ROW_KEYS = ("feasible", "error", "chattering_Nm", "overshoot_pct", "saturated_pct", "diverged")
+RESULT_KEYS = ("constraints", *ROW_KEYS, "stages_run")
 #: Variant name of a tuned controller in the configs a study writes (``tuned_<slug>``).
 TUNED_PREFIX = "tuned_"
 
@@ -654,8 +655,7 @@ def trial_rows(study) -> list[dict]:
         )  # fmt: skip
         rows.append({
             "trial": t.number, "state": t.state.name.lower(), "value": value,
-            **{k: got.get(k) for k in ("feasible", "error", "chattering_Nm", "overshoot_pct",
-                                       "saturated_pct", "diverged")},
+            **{k: got.get(k) for k in ROW_KEYS},
             "paper": bool(t.user_attrs.get("paper")),
             **{f"param.{k}": v for k, v in t.params.items()},
         })  # fmt: skip
