@@ -120,7 +120,6 @@ class BatchStepper:
         self.qvel[:] = np.stack([p.qd0 for p in plans])
         batch.forward()
         self.batch, self._models, self._share = batch, models, share
-        self._nthread = batch.nthread
         n, substeps = plans[0].n, plans[0].substeps
         cols = spec_columns(m, STATE_SPEC, int(mujoco.mjtState.mjSTATE_INTEGRATION))
         # stored time-major, (n, B, ...), so that each step writes one contiguous block; the
@@ -161,7 +160,7 @@ class BatchStepper:
 
         self._share = None
         old = self.batch
-        big = Batch(old.model, nsim=old.nsim, nthread=self._nthread + extra)
+        big = Batch(old.model, nsim=old.nsim, nthread=old.nthread + extra)
         if any(mi is not old.model for mi in self._models):
             big.set_models(list(self._models))
         big.state[...] = old.state
