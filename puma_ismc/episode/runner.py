@@ -237,9 +237,10 @@ def _run_lanes(
 ) -> list[Any]:
     """Plan and run a batch group (validated configs, with their resolved controller spec and
     parameters), split into up to :data:`LANES` lanes of :data:`LANE_MIN_EPISODES` or more run
-    side by side; each lane draws its episodes' noise itself, which numpy does without the GIL,
-    and applies ``measure`` (if given) to its recordings as soon as its loop ends, while the
-    other lanes may still step.
+    side by side; each lane plans its own episodes (the noise of a seed is drawn once and
+    shared: :func:`~puma_ismc.episode.plan.plan_episode`), applies ``measure`` (if given) to its
+    recordings as soon as its loop ends, while the other lanes may still step, and then hands
+    its threads to the last lane still stepping (:class:`ThreadShare`).
     The closed form, numpy under the GIL, runs as one lane. The episodes' arrays do not depend
     on how the group is split: each is computed elementwise. Each lane runs in a copy of the
     caller's context (``np.errstate`` included)."""
